@@ -1,0 +1,144 @@
+"""The adaptive output-feedback tracking controller (Moreno-Valenzuela & González, CDC 2006).
+
+    ϑ = x_c + B q̃,             ẋ_c = −A tanh(ϑ),                  x_c(0) = −B q̃(0)
+    θ̂ = Γ (Y_dᵀ q̃ + z),        ż = −Ẏ_dᵀ q̃ − ξ Y_dᵀ (tanh(ϑ) − tanh(σ q̃))
+    τ = Y_d θ̂ + K_ϑ tanh(ϑ) + K_σ tanh(σ q̃)                        (applied as sat(τ))
+
+with q̃ = q_d − q_meas. Controller state (x_c, z) ∈ ℝⁿ⁺ᵖ; no velocity is used.
+In continuous-time simulation the state is integrated with the plant (RK4); in sampled-data
+mode it is integrated over each sample period with the measurement held.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..regressor import Regressor
+from ..trajectory import MultiSineTrajectory
+from .base import Controller, ReferenceSample, matvec, tmatvec
+from .gains import OFTGains
+
+
+class OFTFeedback:
+    """The shared filter + saturated feedback: K_ϑ tanh(ϑ) + K_σ tanh(σ q̃), ẋ_c = −A tanh(ϑ)."""
+
+    def __init__(self, gains: OFTGains, num_joints: int, num_parameters: int | None) -> None:
+        self.gains = gains.validated(num_joints, num_parameters)
+
+    def terms(self, q_err: np.ndarray, x_c: np.ndarray):
+        """(tanh ϑ, tanh σq̃, feedback torque N·m, ẋ_c) for tracking error q̃ and filter state."""
+        g = self.gains
+        t_filter = np.tanh(x_c + g.filter_gain * q_err)
+        t_error = np.tanh(g.sigma * q_err)
+        return (t_filter, t_error, g.k_damping * t_filter + g.k_stiffness * t_error,
+                -g.filter_pole * t_filter)
+
+
+class AdaptiveOFT(Controller):
+    """Adaptive OFT with a saturated velocity filter and a velocity-free update law.
+
+    Args:
+        regressor: Y and Ẏ (closed-form two-link or Pinocchio base parameters).
+        trajectory: the desired trajectory q_d(t).
+        gains: `OFTGains` (Γ has one entry per regressor parameter).
+        theta_initial: θ̂(0), the user's initial estimate (always explicit).
+    """
+
+    name = "adaptive_oft"
+
+    def __init__(self, regressor: Regressor, trajectory: MultiSineTrajectory, gains: OFTGains,
+                 theta_initial) -> None:
+        if trajectory.num_joints != regressor.num_joints:
+            raise ConfigError(f"trajectory {trajectory.name!r} has {trajectory.num_joints} joints; "
+                              f"the regressor {regressor.num_joints}")
+        self.regressor = regressor
+        self.trajectory = trajectory
+        self.feedback = OFTFeedback(gains, regressor.num_joints, regressor.num_parameters)
+        self.gains = self.feedback.gains
+        self.theta_initial = np.asarray(theta_initial, dtype=float)
+        if self.theta_initial.shape[-1:] != (regressor.num_parameters,):
+            raise ConfigError(f"theta_initial has shape {self.theta_initial.shape}; the regressor "
+                              f"has {regressor.num_parameters} parameters")
+
+    @property
+    def state_size(self) -> int:
+        return self.num_joints + self.regressor.num_parameters
+
+    def reference(self, t) -> ReferenceSample:
+        r = super().reference(t)
+        y = self.regressor.matrix(r.q, r.qd, r.qdd)
+        yd = self.regressor.time_derivative(r.q, r.qd, r.qdd, r.qddd)
+        return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, y, yd)
+
+    def initial_state(self, ref0, q_meas0):
+        q_err = ref0.q - np.asarray(q_meas0, float)
+        x_c = -self.gains.filter_gain * q_err
+        z = self.theta_initial / self.gains.adaptation_gain - tmatvec(ref0.regressor, q_err)
+        return np.concatenate([x_c, z], axis=-1)
+
+    def evaluate(self, ref, q_meas, z):
+        n = self.num_joints
+        q_err = ref.q - q_meas
+        t_filter, t_error, tau_fb, x_c_dot = self.feedback.terms(q_err, z[..., :n])
+        theta_hat = self.gains.adaptation_gain * (tmatvec(ref.regressor, q_err) + z[..., n:])
+        tau = matvec(ref.regressor, theta_hat) + tau_fb
+        z_dot = (-tmatvec(ref.regressor_rate, q_err)
+                 - self.gains.xi * tmatvec(ref.regressor, t_filter - t_error))
+        return tau, np.concatenate([x_c_dot, z_dot], axis=-1)
+
+    def parameter_estimate(self, ref, q_meas, z):
+        q_err = ref.q - q_meas
+        return self.gains.adaptation_gain * (tmatvec(ref.regressor, q_err) + z[..., self.num_joints:])
+
+    def filter_output(self, ref, q_meas, z):
+        return z[..., :self.num_joints] + self.gains.filter_gain * (ref.q - q_meas)
+
+    def config(self) -> dict:
+        return {"name": self.name, "gains": self.gains.to_dict(),
+                "theta_initial": self.theta_initial.tolist(),
+                "regressor": type(self.regressor).__name__}
+
+
+class FixedModelOFT(Controller):
+    """Non-adaptive OFT: the same filter and feedback, feedforward τ_d = Y_d θ_model (fixed).
+
+    `theta_model` may be exact or deliberately wrong; it shows what adaptation buys.
+    """
+
+    name = "oft_fixed_model"
+
+    def __init__(self, regressor: Regressor, trajectory: MultiSineTrajectory, gains: OFTGains,
+                 theta_model) -> None:
+        self.regressor = regressor
+        self.trajectory = trajectory
+        self.feedback = OFTFeedback(gains, regressor.num_joints, None)
+        self.gains = self.feedback.gains
+        self.theta_model = np.asarray(theta_model, dtype=float)
+        if self.theta_model.shape != (regressor.num_parameters,):
+            raise ConfigError(f"theta_model has shape {self.theta_model.shape}; the regressor "
+                              f"has {regressor.num_parameters} parameters")
+
+    @property
+    def state_size(self) -> int:
+        return self.num_joints
+
+    def reference(self, t) -> ReferenceSample:
+        r = super().reference(t)
+        tau_d = matvec(self.regressor.matrix(r.q, r.qd, r.qdd), self.theta_model)
+        return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, torque=tau_d)
+
+    def initial_state(self, ref0, q_meas0):
+        return -self.gains.filter_gain * (ref0.q - np.asarray(q_meas0, float))
+
+    def evaluate(self, ref, q_meas, z):
+        _, _, tau_fb, x_c_dot = self.feedback.terms(ref.q - q_meas, z)
+        return ref.torque + tau_fb, x_c_dot
+
+    def filter_output(self, ref, q_meas, z):
+        return z + self.gains.filter_gain * (ref.q - q_meas)
+
+    def config(self) -> dict:
+        return {"name": self.name, "gains": self.gains.to_dict(),
+                "theta_model": self.theta_model.tolist(),
+                "regressor": type(self.regressor).__name__}

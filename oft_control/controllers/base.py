@@ -1,0 +1,131 @@
+"""The controller interface: a controller sees the time and the *measured* joint positions only.
+
+A controller owns a state z (filter states, parameter integrators) that the simulator
+integrates together with the plant. Everything that depends only on time (the desired
+trajectory, Y_d, Ẏ_d, τ_d) is computed once by `reference(t)` on the simulator's time grid;
+`evaluate(ref, q_meas, z)` then maps one reference sample, the measured q and z to the
+commanded torque and ż. The plant's velocity is not an argument anywhere, so an output-feedback
+controller cannot read it; controllers that need it derive from `OracleController`.
+
+Batching: q_meas of shape (B, n) and z of shape (B, state_size) are accepted by the controllers
+of this package (a reference sample broadcasts over the batch).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..trajectory import MultiSineTrajectory
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Desired signals at one time (arrays (n,), (n, p)) or on a grid (leading axis T).
+
+    Attributes:
+        t: time, s.
+        q, qd, qdd, qddd: desired position (rad) and derivatives (rad/s, rad/s², rad/s³).
+        regressor: Y_d = Y(q_d, q̇_d, q̈_d), or None when the controller does not use it.
+        regressor_rate: Ẏ_d, or None.
+        torque: a feedforward τ_d (N·m), or None.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    qddd: np.ndarray
+    regressor: np.ndarray | None = None
+    regressor_rate: np.ndarray | None = None
+    torque: np.ndarray | None = None
+
+    def row(self, i: int) -> "ReferenceSample":
+        """The sample at grid index i (views, no copies)."""
+        return ReferenceSample(**{f.name: (None if getattr(self, f.name) is None
+                                           else getattr(self, f.name)[i]) for f in fields(self)})
+
+    def rows(self) -> list["ReferenceSample"]:
+        """All samples of a grid, in order."""
+        return [self.row(i) for i in range(len(self.t))]
+
+
+class Controller(ABC):
+    """An output-feedback tracking controller for an n-joint arm."""
+
+    name: str = "controller"
+    trajectory: MultiSineTrajectory
+
+    @property
+    @abstractmethod
+    def state_size(self) -> int:
+        """Dimension of the controller state z."""
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints n."""
+        return self.trajectory.num_joints
+
+    def reference(self, t) -> ReferenceSample:
+        """Desired signals at time(s) t (s); subclasses add Y_d, Ẏ_d or τ_d."""
+        s = self.trajectory.evaluate(t)
+        return ReferenceSample(np.asarray(t, float), s.q, s.qd, s.qdd, s.qddd)
+
+    @abstractmethod
+    def initial_state(self, ref0: ReferenceSample, q_meas0: np.ndarray) -> np.ndarray:
+        """z(0) from the reference at t = 0 and the first measurement."""
+
+    @abstractmethod
+    def evaluate(self, ref: ReferenceSample, q_meas: np.ndarray,
+                 z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(τ_cmd in N·m, ż) at one reference sample."""
+
+    def parameter_estimate(self, ref: ReferenceSample, q_meas: np.ndarray,
+                           z: np.ndarray) -> np.ndarray | None:
+        """θ̂ for adaptive controllers (any leading batch/time axes), None otherwise."""
+        return None
+
+    def filter_output(self, ref: ReferenceSample, q_meas: np.ndarray,
+                      z: np.ndarray) -> np.ndarray | None:
+        """The velocity-filter output ϑ, when the controller has one."""
+        return None
+
+    # Convenience forms of the architecture's interface (slow path: evaluates the trajectory).
+    def torque(self, t: float, q_meas: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Commanded torque τ (N·m) at time t (s) for measured q (rad) and state z."""
+        return self.evaluate(self.reference(t), q_meas, z)[0]
+
+    def state_derivative(self, t: float, q_meas: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """ż at time t for measured q and state z."""
+        return self.evaluate(self.reference(t), q_meas, z)[1]
+
+    def config(self) -> dict:
+        """A JSON-ready description of the controller and its gains."""
+        return {"name": self.name}
+
+
+class OracleController(Controller):
+    """A controller that needs the plant's true velocity (an upper bound, not output feedback)."""
+
+    needs_velocity = True
+
+    @abstractmethod
+    def evaluate_with_velocity(self, ref: ReferenceSample, q_meas: np.ndarray, v: np.ndarray,
+                               z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(τ_cmd, ż) given the true joint velocity v (rad/s)."""
+
+    def evaluate(self, ref, q_meas, z):
+        raise TypeError(f"{self.name} is an oracle controller: it needs the true velocity "
+                        f"(use evaluate_with_velocity)")
+
+
+def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n)."""
+    return (matrix @ vector[..., None])[..., 0]
+
+
+def tmatvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrixᵀ @ vector over leading axes: (…, n, p) × (…, n) → (…, p)."""
+    return (vector[..., None, :] @ matrix)[..., 0, :]

@@ -1,0 +1,29 @@
+"""The library's exceptions: every message names the bad value and what would be valid."""
+
+from __future__ import annotations
+
+
+class OftError(Exception):
+    """Base class of every error raised on purpose by oft_control."""
+
+
+class ConfigError(OftError, ValueError):
+    """A user-supplied setting (gain, option, file entry) is out of its valid range or malformed."""
+
+
+class RobotLoadError(OftError):
+    """A robot specification could not be loaded or the model fails an integrity check."""
+
+
+class InfeasibleTrajectoryError(OftError):
+    """The desired trajectory needs more torque than the actuators can give."""
+
+
+class ResultError(OftError):
+    """A results folder is missing, corrupt, or must not be overwritten."""
+
+
+def format_vector(values, unit: str = "", digits: int = 4) -> str:
+    """Render a short vector as ``(a, b, c) unit`` for messages."""
+    body = ", ".join(f"{float(v):.{digits}g}" for v in values)
+    return f"({body}){' ' + unit if unit else ''}"

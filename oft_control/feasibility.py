@@ -1,0 +1,33 @@
+"""Can the actuators follow a trajectory at all?  sup_t |τ_d,i| against τ_i^max (MATH.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InfeasibleTrajectoryError, format_vector
+from .robot import Robot
+from .trajectory import MultiSineTrajectory
+
+
+def required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+                    dt: float = 1e-3) -> np.ndarray:
+    """τ_d(t) = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + g(q_d) on a grid of step dt, N·m, (T, n)."""
+    t = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
+    s = trajectory.evaluate(t)
+    return np.array([robot.inverse_dynamics(q, v, a) for q, v, a in zip(s.q, s.qd, s.qdd)])
+
+
+def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+                      dt: float = 1e-3) -> np.ndarray:
+    """Return sup_t |τ_d| (N·m) or raise `InfeasibleTrajectoryError` naming the joints over limit."""
+    peak = np.abs(required_torque(robot, trajectory, duration, dt)).max(axis=0)
+    over = np.flatnonzero(peak >= robot.effort_limit)
+    if over.size:
+        names = robot.joint_names
+        detail = "; ".join(f"{names[i]} needs {peak[i]:.1f} N·m, has {robot.effort_limit[i]:.1f}"
+                           for i in over)
+        raise InfeasibleTrajectoryError(
+            f"trajectory {trajectory.name!r} is infeasible on {robot.name}: it needs up to "
+            f"{format_vector(peak, 'N·m')} but the torque limits are "
+            f"{format_vector(robot.effort_limit, 'N·m')} ({detail})")
+    return peak

@@ -1,0 +1,224 @@
+"""Linear-in-parameters dynamics: Y(q, q̇, q̈) θ = M(q) q̈ + C(q, q̇) q̇ + g(q).
+
+Two implementations behind one interface, so a controller does not know which it has:
+
+* `TwoLinkRegressor`: the closed-form 5-parameter model of the reference arm (MATH.md §2),
+  with its exact time derivative along a trajectory.
+* `BaseParameterRegressor`: Pinocchio's `computeJointTorqueRegressor` reduced to base
+  parameters by QR with column pivoting, for any URDF arm; Ẏ exact in q̈ and q̇, central
+  difference along q only.
+
+Shapes: q, v, a, jerk are (n,) or (T, n); the regressor is (n, p) or (T, n, p).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from .errors import ConfigError
+from .robot import Robot
+
+GRAVITY = 9.81
+"""Gravity acceleration of the two-link closed-form model, m/s² (Pinocchio's default)."""
+
+
+class Regressor(ABC):
+    """Y(q, v, a) of shape (n, p) with Y θ = inverse dynamics, and Ẏ along a trajectory."""
+
+    num_joints: int
+    parameter_names: list[str]
+
+    @property
+    def num_parameters(self) -> int:
+        """Number p of parameters θ."""
+        return len(self.parameter_names)
+
+    @abstractmethod
+    def matrix(self, q, v, a) -> np.ndarray:
+        """Y(q, v, a), N·m per unit parameter; shape (n, p) or (T, n, p)."""
+
+    @abstractmethod
+    def time_derivative(self, q, v, a, jerk) -> np.ndarray:
+        """dY/dt along a trajectory with position q, velocity v, acceleration a, jerk (rad/s³)."""
+
+    @abstractmethod
+    def true_parameters(self, robot: Robot) -> np.ndarray:
+        """θ of a robot (its inertial parameters mapped onto this regressor's parameters)."""
+
+
+def _as_batch(*arrays) -> tuple[bool, list[np.ndarray]]:
+    """Promote (n,) inputs to (1, n); report whether they were single samples."""
+    single = np.ndim(arrays[0]) == 1
+    return single, [np.atleast_2d(np.asarray(x, dtype=float)) for x in arrays]
+
+
+class TwoLinkRegressor(Regressor):
+    """Closed-form regressor of the two-link vertical arm (MATH.md §2), θ ∈ ℝ⁵.
+
+    θ = (m2 lc2² + I2, m2 l1 lc2, m1 lc1² + m2 l1² + I1, m1 lc1 + m2 l1, m2 lc2).
+    Args:
+        link1_length: l1, m (kinematics are known; only the inertial parameters are unknown).
+        gravity: g, m/s².
+    """
+
+    num_joints = 2
+    parameter_names = ["m2*lc2^2+I2", "m2*l1*lc2", "m1*lc1^2+m2*l1^2+I1", "m1*lc1+m2*l1", "m2*lc2"]
+
+    def __init__(self, link1_length: float = 1.0, gravity: float = GRAVITY) -> None:
+        self.l1 = float(link1_length)
+        self.g = float(gravity)
+
+    def matrix(self, q, v, a) -> np.ndarray:
+        single, (q, v, a) = _as_batch(q, v, a)
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        c1, c12 = np.cos(q[:, 0]), np.cos(q[:, 0] + q[:, 1])
+        v1, v2 = v[:, 0], v[:, 1]
+        a1, a2 = a[:, 0], a[:, 1]
+        g = self.g
+        y = np.zeros((q.shape[0], 2, 5))
+        y[:, 0, 0] = a1 + a2
+        y[:, 0, 1] = c2 * (2 * a1 + a2) - s2 * (2 * v1 * v2 + v2 ** 2)
+        y[:, 0, 2] = a1
+        y[:, 0, 3] = g * c1
+        y[:, 0, 4] = g * c12
+        y[:, 1, 0] = a1 + a2
+        y[:, 1, 1] = c2 * a1 + s2 * v1 ** 2
+        y[:, 1, 4] = g * c12
+        return y[0] if single else y
+
+    def time_derivative(self, q, v, a, jerk) -> np.ndarray:
+        single, (q, v, a, j) = _as_batch(q, v, a, jerk)
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        s1, s12 = np.sin(q[:, 0]), np.sin(q[:, 0] + q[:, 1])
+        v1, v2 = v[:, 0], v[:, 1]
+        a1, a2 = a[:, 0], a[:, 1]
+        j1, j2 = j[:, 0], j[:, 1]
+        g = self.g
+        yd = np.zeros((q.shape[0], 2, 5))
+        yd[:, 0, 0] = j1 + j2
+        yd[:, 0, 1] = (c2 * (2 * j1 + j2 - 2 * v1 * v2 ** 2 - v2 ** 3)
+                       - s2 * (4 * a1 * v2 + 3 * a2 * v2 + 2 * v1 * a2))
+        yd[:, 0, 2] = j1
+        yd[:, 0, 3] = -g * s1 * v1
+        yd[:, 0, 4] = -g * s12 * (v1 + v2)
+        yd[:, 1, 0] = j1 + j2
+        yd[:, 1, 1] = c2 * (j1 + v1 ** 2 * v2) + s2 * (2 * v1 * a1 - a1 * v2)
+        yd[:, 1, 4] = -g * s12 * (v1 + v2)
+        return yd[0] if single else yd
+
+    def parameter_map(self) -> np.ndarray:
+        """P (5 × 20) with θ = P π for the URDF's standard parameters π (a map of values)."""
+        p = np.zeros((5, 20))
+        m2, mc1x, mc2x, iyy1, iyy2 = 10, 1, 11, 6, 16   # indices into π (two bodies × 10)
+        p[0, iyy2] = 1.0                                 # link 2 inertia about its joint axis
+        p[1, mc2x] = self.l1                             # l1 · (m c)_2 along the link
+        p[2, iyy1] = 1.0                                 # link 1 inertia about its joint axis
+        p[2, m2] = self.l1 ** 2                          # + l1² m2
+        p[3, mc1x] = 1.0                                 # (m c)_1 + l1 m2
+        p[3, m2] = self.l1
+        p[4, mc2x] = 1.0                                 # (m c)_2
+        return p
+
+    def true_parameters(self, robot: Robot) -> np.ndarray:
+        if robot.nv != 2 or robot.num_bodies != 2:
+            raise ConfigError(f"the closed-form two-link regressor needs a 2-joint arm; "
+                              f"{robot.name} has {robot.nv} joints")
+        return self.parameter_map() @ robot.standard_parameters()
+
+
+def full_regressor(robot: Robot, q, v, a) -> np.ndarray:
+    """Pinocchio's joint-torque regressor Y_full (n × 10·bodies) with Y_full π = RNEA − armature·a."""
+    return pin.computeJointTorqueRegressor(robot.model, robot.data, np.asarray(q, float),
+                                           np.asarray(v, float), np.asarray(a, float)).copy()
+
+
+def random_states(robot: Robot, count: int, rng: np.random.Generator):
+    """Random (q, v, a) within the position limits (or ±π where unbounded), |v|, |a| ≲ 3."""
+    lo, hi = robot.position_limits
+    lo = np.where(np.isfinite(lo) & (lo > -10), lo, -np.pi)
+    hi = np.where(np.isfinite(hi) & (hi < 10), hi, np.pi)
+    for _ in range(count):
+        q = rng.uniform(lo, hi)
+        yield q, rng.uniform(-3, 3, robot.nv), rng.uniform(-3, 3, robot.nv)
+
+
+class BaseParameterRegressor(Regressor):
+    """Pinocchio's full regressor reduced to a base (identifiable) parameter set.
+
+    The base set comes from QR with column pivoting on Y_full stacked at `samples` random
+    states; a column is dependent when its |R_ii| ≤ `rank_tol` · |R_00|. Then
+    Y_base = Y_full[:, independent] and θ_base = π[independent] + β π[dependent].
+
+    Args:
+        robot: the arm (its kinematics are used; its inertias only give `true_parameters`).
+        samples: number of random states stacked (default 20 per full parameter / joints).
+        rank_tol: relative tolerance of the numerical rank.
+        seed: seed of the random states.
+    """
+
+    def __init__(self, robot: Robot, samples: int | None = None, rank_tol: float = 1e-8,
+                 seed: int = 0) -> None:
+        self.robot = robot.copy()
+        self.num_joints = robot.nv
+        n_full = 10 * robot.num_bodies
+        samples = samples or max(50, 20 * n_full // robot.nv)
+        rng = np.random.default_rng(seed)
+        stacked = np.vstack([full_regressor(self.robot, q, v, a)
+                             for q, v, a in random_states(self.robot, samples, rng)])
+        _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
+        diag = np.abs(np.diag(r))
+        rank = int(np.sum(diag > rank_tol * diag[0]))
+        self.rank_tol = rank_tol
+        self.independent = np.sort(perm[:rank])
+        order = np.argsort(perm[:rank])            # keep the base columns in π order
+        r1, r2 = r[:rank, :rank], r[:rank, rank:]
+        beta = scipy.linalg.solve_triangular(r1, r2)          # (rank, n_full - rank)
+        self.dependent = perm[rank:]
+        self.beta = beta[order]
+        self.condition_number = float(np.linalg.cond(stacked[:, self.independent]))
+        body_fields = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"]
+        bodies = list(robot.model.names)[1:]
+        self.parameter_names = [f"{bodies[i // 10]}.{body_fields[i % 10]}" +
+                                ("+..." if np.any(np.abs(self.beta[k]) > 1e-12) else "")
+                                for k, i in enumerate(self.independent)]
+
+    def base_map(self) -> np.ndarray:
+        """K (p × 10·bodies) with θ_base = K π."""
+        k = np.zeros((len(self.independent), 10 * self.robot.num_bodies))
+        k[np.arange(len(self.independent)), self.independent] = 1.0
+        k[:, self.dependent] += self.beta
+        return k
+
+    def true_parameters(self, robot: Robot) -> np.ndarray:
+        if robot.num_bodies != self.robot.num_bodies:
+            raise ConfigError(f"{robot.name} has {robot.num_bodies} bodies; this regressor was "
+                              f"built for {self.robot.num_bodies}")
+        return self.base_map() @ robot.standard_parameters()
+
+    def _y(self, q, v, a) -> np.ndarray:
+        return full_regressor(self.robot, q, v, a)[:, self.independent]
+
+    def matrix(self, q, v, a) -> np.ndarray:
+        single, (q, v, a) = _as_batch(q, v, a)
+        y = np.stack([self._y(qi, vi, ai) for qi, vi, ai in zip(q, v, a)])
+        return y[0] if single else y
+
+    def time_derivative(self, q, v, a, jerk, step: float = 1e-5) -> np.ndarray:
+        """dY/dt: exact in jerk (affine in a) and in a (quadratic in v), central difference in q."""
+        single, (q, v, a, j) = _as_batch(q, v, a, jerk)
+        model = self.robot.model
+        zero = np.zeros(self.num_joints)
+        out = np.empty((q.shape[0], self.num_joints, len(self.independent)))
+        for k, (qk, vk, ak, jk) in enumerate(zip(q, v, a, j)):
+            d_jerk = self._y(qk, zero, jk) - self._y(qk, zero, zero)
+            d_acc = 0.5 * (self._y(qk, vk + ak, zero) - self._y(qk, vk - ak, zero))
+            h = step / max(1.0, float(np.max(np.abs(vk))))
+            qp = pin.integrate(model, qk, vk * h)
+            qm = pin.integrate(model, qk, -vk * h)
+            d_pos = (self._y(qp, vk, ak) - self._y(qm, vk, ak)) / (2 * h)
+            out[k] = d_jerk + d_acc + d_pos
+        return out[0] if single else out

@@ -1,0 +1,197 @@
+"""`SimResult`: the arrays and configuration of one closed-loop run, its metrics, and atomic
+save/load of a results folder (``result.npz`` without pickles, ``summary.json``, figures)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ResultError
+
+RESULT_MARKER = "oft_control.result"
+"""The ``format`` value in ``summary.json`` that identifies a results folder."""
+FORMAT_VERSION = 1
+SETTLE_TOLERANCE_RAD = 1e-3
+"""Tracking-error threshold of the settling time, rad."""
+
+_ARRAYS = ("t", "q", "v", "q_desired", "qd_desired", "tau_cmd", "tau_applied", "theta_hat",
+           "filter_output", "controller_state", "theta_true", "torque_limit")
+
+
+@dataclass
+class SimResult:
+    """One simulated run. Arrays have the time axis first (N samples).
+
+    Attributes:
+        t: time, s (N,).
+        q, v: true joint position (rad) and velocity (rad/s, for evaluation only) (N, n).
+        q_desired, qd_desired: desired position and velocity (N, n).
+        tau_cmd, tau_applied: commanded and applied (saturated) torque, N·m (N, n).
+        theta_hat: parameter estimate (N, p); p = 0 for non-adaptive controllers.
+        filter_output: ϑ of the velocity filter (N, n) (zeros when there is none).
+        controller_state: z (N, state size).
+        theta_true: the plant's true parameters in the controller's parametrisation (p,).
+        torque_limit: τ_max, N·m (n,).
+        joint_names: names of the joints.
+        status: ``"ok"`` or ``"diverged"``.
+        message: why a run stopped early ("" when it did not).
+        config: everything that produced the run (robot, trajectory, controller, options).
+        wall_time_s: wall-clock time of the simulation, s.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_desired: np.ndarray
+    qd_desired: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    theta_hat: np.ndarray
+    filter_output: np.ndarray
+    controller_state: np.ndarray
+    theta_true: np.ndarray
+    torque_limit: np.ndarray
+    joint_names: list[str] = field(default_factory=list)
+    status: str = "ok"
+    message: str = ""
+    config: dict = field(default_factory=dict)
+    wall_time_s: float = float("nan")
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """q̃ = q_d − q, rad (N, n)."""
+        return self.q_desired - self.q
+
+    def metrics(self) -> dict:
+        """Summary figures (see `compute_metrics`)."""
+        return compute_metrics(self)
+
+
+def compute_metrics(r: SimResult, settle_tol: float = SETTLE_TOLERANCE_RAD,
+                    final_window_s: float = 2.0) -> dict:
+    """The summary of a run, JSON-ready.
+
+    final_error_rad: max over joints of |q̃| over the last `final_window_s` seconds.
+    settling_time_s: last time max_i |q̃_i| ≥ `settle_tol` (0 if never above; None if the
+    error is still above at the end or the run diverged).
+    saturated_fraction: fraction of samples in which any joint's command exceeded its limit.
+    """
+    err = np.abs(r.tracking_error).max(axis=1)
+    t = r.t
+    end = t[-1]
+    final = float(err[t >= end - final_window_s].max())
+    above = np.flatnonzero(err >= settle_tol)
+    if r.status != "ok" or (above.size and above[-1] == len(t) - 1):
+        settling = None
+    else:
+        settling = float(t[above[-1]]) if above.size else 0.0
+    after5 = err[t >= 5.0]
+    clipped = np.abs(r.tau_cmd) > r.torque_limit
+    return {
+        "status": r.status,
+        "message": r.message,
+        "duration_s": float(end),
+        "final_error_rad": final,
+        "settling_time_s": settling,
+        "max_error_after_5s_rad": float(after5.max()) if after5.size else None,
+        "rms_error_rad": float(np.sqrt(np.mean(r.tracking_error ** 2))),
+        "peak_torque_cmd_Nm": np.abs(r.tau_cmd).max(axis=0).tolist(),
+        "peak_torque_applied_Nm": np.abs(r.tau_applied).max(axis=0).tolist(),
+        "torque_limit_Nm": r.torque_limit.tolist(),
+        "saturated_fraction": float(clipped.any(axis=1).mean()),
+        "saturated_time_s": float(clipped.any(axis=1).mean() * end),
+        "theta_true": r.theta_true.tolist(),
+        "theta_hat_final": r.theta_hat[-1].tolist() if r.theta_hat.size else [],
+        "wall_time_s": r.wall_time_s,
+    }
+
+
+# --- save / load ---------------------------------------------------------------------------
+
+def is_result_folder(path: Path) -> bool:
+    """True if `path` holds a complete oft_control result (a ``summary.json`` with our marker)."""
+    summary = Path(path) / "summary.json"
+    try:
+        return json.loads(summary.read_text()).get("format") == RESULT_MARKER
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def save_result(result: SimResult, folder: Path, figures=None) -> Path:
+    """Write `result` to `folder` atomically and return the folder.
+
+    Everything is written to a hidden temporary sibling first and renamed into place at the
+    end, so a crash never leaves a half-written folder that looks complete. An existing
+    `folder` is replaced only if it is an earlier result; anything else raises `ResultError`.
+    `figures`, if given, is a callable ``figures(result, tmp_folder)`` that writes plots.
+    """
+    folder = Path(folder)
+    if folder.exists() and not (folder.is_dir() and is_result_folder(folder)):
+        what = "a file" if folder.is_file() else (
+            "a folder that is not an oft_control result" if any(folder.iterdir()) else None)
+        if what:
+            raise ResultError(f"output {str(folder)!r} exists and is {what}; choose a new "
+                              f"--out folder (only earlier result folders are overwritten)")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
+    try:
+        arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
+        np.savez_compressed(tmp / "result.npz", **arrays)
+        summary = {"format": RESULT_MARKER, "format_version": FORMAT_VERSION,
+                   **result.metrics(), "joint_names": result.joint_names,
+                   "config": result.config}
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+        if figures is not None:
+            figures(result, tmp)
+        _replace_folder(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def _replace_folder(new: Path, target: Path) -> None:
+    """Move `new` onto `target`; an old `target` is moved aside first and then deleted."""
+    if target.exists():
+        trash = target.with_name(f".{target.name}.old-{os.getpid()}")
+        os.replace(target, trash)
+        os.replace(new, target)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(new, target)
+
+
+def load_result(folder: Path) -> SimResult:
+    """Read a results folder written by `save_result`; a missing or corrupt one raises ResultError."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ResultError(f"result folder {str(folder)!r} does not exist")
+    if not is_result_folder(folder):
+        raise ResultError(f"{str(folder)!r} is not an oft_control result folder "
+                          f"(summary.json missing, unreadable or without format {RESULT_MARKER!r})")
+    summary = json.loads((folder / "summary.json").read_text())
+    try:
+        with np.load(folder / "result.npz", allow_pickle=False) as npz:
+            arrays = {name: np.array(npz[name]) for name in _ARRAYS}
+    except (OSError, KeyError, ValueError, EOFError) as exc:
+        raise ResultError(f"{folder / 'result.npz'} is missing or corrupt: {exc}") from None
+    n = arrays["t"].shape[0]
+    for name in _ARRAYS[1:10]:
+        if arrays[name].shape[0] != n:
+            raise ResultError(f"{folder / 'result.npz'} is corrupt: {name} has "
+                              f"{arrays[name].shape[0]} samples, t has {n}")
+    return SimResult(**arrays, joint_names=list(summary.get("joint_names", [])),
+                     status=summary.get("status", "ok"), message=summary.get("message", ""),
+                     config=summary.get("config", {}),
+                     wall_time_s=float(summary.get("wall_time_s", float("nan"))))
+
+
+def result_field_names() -> list[str]:
+    """Names of the SimResult attributes (for documentation and tests)."""
+    return [f.name for f in fields(SimResult)]

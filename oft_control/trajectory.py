@@ -1,0 +1,120 @@
+"""Desired joint trajectories with analytic derivatives to third order, vectorised over t.
+
+The paper's family: q_d,i(t) = b_i + s_i(t) Σ_k c_ik sin(ω_ik t) with the smooth start
+s_i(t) = 1 − exp(−α_i t³), so the trajectory starts at rest (q̇_d(0) = q̈_d(0) = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """Desired position (rad), velocity (rad/s), acceleration (rad/s²) and jerk (rad/s³).
+
+    Each array has shape (n,) for a scalar time or (len(t), n) for a time array.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    qddd: np.ndarray
+
+
+@dataclass(frozen=True)
+class MultiSineTrajectory:
+    """b + (1 − exp(−α t³)) Σ_k c_k sin(ω_k t), per joint.
+
+    Attributes:
+        name: label used in results and the CLI.
+        offset: b, rad, shape (n,).
+        amplitudes: c, rad, shape (n, K) (pad with zeros when joints have fewer terms).
+        frequencies: ω, rad/s, shape (n, K).
+        ramp_rate: α of the smooth start, 1/s³, shape (n,), > 0.
+    """
+
+    name: str
+    offset: np.ndarray
+    amplitudes: np.ndarray
+    frequencies: np.ndarray
+    ramp_rate: np.ndarray
+
+    def __post_init__(self) -> None:
+        for attr in ("offset", "amplitudes", "frequencies", "ramp_rate"):
+            object.__setattr__(self, attr, np.asarray(getattr(self, attr), dtype=float))
+        n = self.offset.shape[0]
+        if self.offset.ndim != 1 or self.amplitudes.shape != self.frequencies.shape \
+                or self.amplitudes.ndim != 2 or self.amplitudes.shape[0] != n \
+                or self.ramp_rate.shape != (n,):
+            raise ConfigError(
+                f"trajectory {self.name!r}: offset needs shape (n,), amplitudes and frequencies "
+                f"(n, K), ramp_rate (n,); got {self.offset.shape}, {self.amplitudes.shape}, "
+                f"{self.frequencies.shape}, {self.ramp_rate.shape}")
+        if np.any(self.ramp_rate <= 0) or not np.all(np.isfinite(self.ramp_rate)):
+            raise ConfigError(f"trajectory {self.name!r}: ramp_rate {self.ramp_rate} must be > 0")
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints n."""
+        return self.offset.shape[0]
+
+    def evaluate(self, t) -> TrajectorySample:
+        """Position and its first three time derivatives at time(s) t (s)."""
+        t_arr = np.asarray(t, dtype=float)
+        tt = np.atleast_1d(t_arr)[:, None]                      # (T, 1)
+        alpha = self.ramp_rate[None, :]                         # (1, n)
+        e = np.exp(-alpha * tt ** 3)
+        s0 = 1.0 - e
+        s1 = 3 * alpha * tt ** 2 * e
+        s2 = (6 * alpha * tt - 9 * alpha ** 2 * tt ** 4) * e
+        s3 = (6 * alpha - 54 * alpha ** 2 * tt ** 3 + 27 * alpha ** 3 * tt ** 6) * e
+        phase = self.frequencies[None] * tt[:, :, None]          # (T, n, K)
+        c, w = self.amplitudes[None], self.frequencies[None]
+        sin, cos = np.sin(phase), np.cos(phase)
+        f0 = (c * sin).sum(-1)
+        f1 = (c * w * cos).sum(-1)
+        f2 = -(c * w ** 2 * sin).sum(-1)
+        f3 = -(c * w ** 3 * cos).sum(-1)
+        q = self.offset + s0 * f0
+        qd = s1 * f0 + s0 * f1
+        qdd = s2 * f0 + 2 * s1 * f1 + s0 * f2
+        qddd = s3 * f0 + 3 * s2 * f1 + 3 * s1 * f2 + s0 * f3
+        if t_arr.ndim == 0:
+            return TrajectorySample(q[0], qd[0], qdd[0], qddd[0])
+        return TrajectorySample(q, qd, qdd, qddd)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description (reproduces the trajectory with `from_dict`)."""
+        return {"type": "multisine", "name": self.name, "offset": self.offset.tolist(),
+                "amplitudes": self.amplitudes.tolist(), "frequencies": self.frequencies.tolist(),
+                "ramp_rate": self.ramp_rate.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "MultiSineTrajectory":
+        """Inverse of `to_dict`."""
+        return cls(d["name"], d["offset"], d["amplitudes"], d["frequencies"], d["ramp_rate"])
+
+
+_PI = np.pi
+PAPER_TRAJECTORIES: dict[str, MultiSineTrajectory] = {
+    "T1": MultiSineTrajectory("T1", [_PI / 3, _PI / 6], [[_PI / 12], [-_PI / 24]],
+                              [[2.0], [2.0]], [2.0, 2.0]),
+    "T2": MultiSineTrajectory("T2", [_PI / 4, _PI / 3], [[_PI / 9], [_PI / 6]],
+                              [[2.0], [1.5]], [2.0, 1.8]),
+    "T3": MultiSineTrajectory("T3", [_PI / 3, _PI / 6], [[_PI / 16, _PI / 48], [-_PI / 32, _PI / 48]],
+                              [[2.0, 4.0], [2.0, 3.0]], [2.0, 2.0]),
+}
+"""The two-link trajectories of MATH.md §5 (T2 is infeasible under (150, 15) N·m)."""
+
+
+def paper_trajectory(name: str) -> MultiSineTrajectory:
+    """One of the two-link reference trajectories T1, T2, T3."""
+    try:
+        return PAPER_TRAJECTORIES[name]
+    except KeyError:
+        raise ConfigError(f"unknown trajectory {name!r}; valid: {sorted(PAPER_TRAJECTORIES)}") from None
