@@ -123,6 +123,18 @@ def is_result_folder(path: Path) -> bool:
         return False
 
 
+def check_output_folder(folder: Path) -> Path:
+    """Raise `ResultError` unless `folder` is new, empty, or an earlier result (safe to replace)."""
+    folder = Path(folder)
+    if folder.exists() and not (folder.is_dir() and is_result_folder(folder)):
+        what = "a file" if not folder.is_dir() else (
+            "a folder that is not an oft_control result" if any(folder.iterdir()) else None)
+        if what:
+            raise ResultError(f"output {str(folder)!r} exists and is {what}; choose a new "
+                              f"output folder (only earlier result folders are overwritten)")
+    return folder
+
+
 def save_result(result: SimResult, folder: Path, figures=None) -> Path:
     """Write `result` to `folder` atomically and return the folder.
 
@@ -131,13 +143,7 @@ def save_result(result: SimResult, folder: Path, figures=None) -> Path:
     `folder` is replaced only if it is an earlier result; anything else raises `ResultError`.
     `figures`, if given, is a callable ``figures(result, tmp_folder)`` that writes plots.
     """
-    folder = Path(folder)
-    if folder.exists() and not (folder.is_dir() and is_result_folder(folder)):
-        what = "a file" if folder.is_file() else (
-            "a folder that is not an oft_control result" if any(folder.iterdir()) else None)
-        if what:
-            raise ResultError(f"output {str(folder)!r} exists and is {what}; choose a new "
-                              f"--out folder (only earlier result folders are overwritten)")
+    folder = check_output_folder(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
     try:

@@ -57,7 +57,7 @@ class SimulationOptions:
         for name in ("q0_offset", "v0"):
             value = getattr(self, name)
             if value is not None and np.asarray(value).shape != (num_joints,):
-                raise ConfigError(f"{name} = {list(np.atleast_1d(value))} needs {num_joints} "
+                raise ConfigError(f"{name} = {np.atleast_1d(value).tolist()} needs {num_joints} "
                                   f"values (one per joint)")
         return self
 
