@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import tempfile
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -185,7 +186,7 @@ def load_result(folder: Path) -> SimResult:
     try:
         with np.load(folder / "result.npz", allow_pickle=False) as npz:
             arrays = {name: np.array(npz[name]) for name in _ARRAYS}
-    except (OSError, KeyError, ValueError, EOFError) as exc:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ResultError(f"{folder / 'result.npz'} is missing or corrupt: {exc}") from None
     n = arrays["t"].shape[0]
     for name in _ARRAYS[1:10]:
