@@ -25,26 +25,25 @@ def float_list(text: str) -> tuple[float, ...]:
     return values
 
 
-def positive_float(text: str) -> float:
-    """Parse a finite float > 0 (argparse type)."""
+def _number(text: str, allow_zero: bool) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
+    if not (value >= 0 if allow_zero else value > 0) or value == float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"{text} must be a finite number {'≥' if allow_zero else '>'} 0")
     return value
+
+
+def positive_float(text: str) -> float:
+    """Parse a finite float > 0 (argparse type)."""
+    return _number(text, allow_zero=False)
 
 
 def non_negative_float(text: str) -> float:
     """Parse a finite float ≥ 0 (argparse type)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number ≥ 0")
-    return value
+    return _number(text, allow_zero=True)
 
 
 def add_run_parser(sub) -> None:
