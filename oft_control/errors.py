@@ -23,6 +23,10 @@ class ResultError(OftError):
     """A results folder is missing, corrupt, or must not be overwritten."""
 
 
+class ViewerError(OftError):
+    """The meshcat viewer (live server or HTML export) could not be started or fed."""
+
+
 def format_vector(values, unit: str = "", digits: int = 4) -> str:
     """Render a short vector as ``(a, b, c) unit`` for messages."""
     body = ", ".join(f"{float(v):.{digits}g}" for v in values)
