@@ -55,6 +55,8 @@ CAMERA_FOV_DEG = 75.0
 """Vertical field of view of meshcat 0.3.2's default perspective camera, degrees."""
 GHOST_RGBA = (0.45, 0.45, 0.50, 0.35)
 """Colour of the desired-trajectory ghost: neutral grey, so it does not shift the links' hues."""
+DEFAULT_MESH_RGBA = (0.62, 0.64, 0.68, 1.0)
+"""Colour of visuals whose URDF gives no material (e.g. the UR5's meshes): mid grey."""
 TIP_PATH_RGB = (0.55, 0.15, 0.75)
 """Colour of the simulated tip path (purple)."""
 DESIRED_PATH_RGB = (0.10, 0.60, 0.20)
@@ -244,7 +246,12 @@ def _add_geometry(vis, folder: str, gmodel, rgba=None) -> list[str]:
         names.append(node)
         if obj is None:
             continue
-        colour = go.meshColor if rgba is None else rgba
+        if rgba is not None:
+            colour = rgba
+        elif go.overrideMaterial:     # the URDF gave this visual a <material> colour
+            colour = go.meshColor
+        else:                         # none given: Pinocchio's near-white would vanish on white
+            colour = DEFAULT_MESH_RGBA
         opacity = float(colour[3])
         if isinstance(obj, mg.Object):  # a point cloud (mesh without triangles)
             vis[node].set_object(obj)

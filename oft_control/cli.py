@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import OftError
+from .errors import ConfigError, OftError
 from .results import check_output_folder, save_result
 from .scenarios import CONTROLLERS, RunSpec, fresh_result_dir, run
 
@@ -84,6 +84,8 @@ def cmd_run(args) -> int:
                    torque_limit=args.torque_limit)
     out = args.out or fresh_result_dir(Path("results"), f"{spec.robot}-{spec.preset}-{spec.trajectory}")
     check_output_folder(out)
+    if args.html is not None and args.html.is_dir():
+        raise ConfigError(f"--html {str(args.html)!r} is a folder; give a file name like run.html")
     start = time.perf_counter()
     result = run(spec)
     sim_time = time.perf_counter() - start

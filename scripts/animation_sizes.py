@@ -1,0 +1,64 @@
+"""Measure the size of the offline animation HTML (README figures).
+
+    PYTHONPATH=. python scripts/animation_sizes.py [OUT_DIR]
+
+Writes and measures: the two-link arm, paper experiment (20 s, `oft run` defaults), and a UR5
+(example-robot-data, DAE meshes) moving every joint sinusoidally for 20 s (the UR5 has no
+controller preset yet, so its motion is synthesised). Both at 30 frames/s.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from oft_control.animation import export_html
+from oft_control.results import SimResult
+from oft_control.robot import Robot
+from oft_control.scenarios import RunSpec, run
+
+
+def ur5() -> Robot:
+    """The example-robot-data UR5 with its URDF and mesh package folder."""
+    import example_robot_data as erd
+
+    wrapper = erd.load("ur5")
+    urdf = Path(wrapper.urdf).resolve()
+    share = next(p for p in urdf.parents if (p / "example-robot-data").is_dir())
+    return Robot(wrapper.model, "ur5", urdf, (share,))
+
+
+def sine_result(robot: Robot, duration: float, dt: float = 1e-3) -> SimResult:
+    """Every joint q_i = A_i sin(2π·0.25 t), desired motion leading by 0.3 s."""
+    t = np.arange(0.0, duration + dt / 2, dt)
+    n = robot.nq
+    amp = np.linspace(0.8, 0.3, n)
+    q = pin.neutral(robot.model) + amp * np.sin(2 * np.pi * 0.25 * t)[:, None]
+    qd = pin.neutral(robot.model) + amp * np.sin(2 * np.pi * 0.25 * (t + 0.3))[:, None]
+    z = np.zeros_like(q)
+    return SimResult(t=t, q=q, v=z, q_desired=qd, qd_desired=z, tau_cmd=z, tau_applied=z,
+                     theta_hat=np.zeros((t.size, 0)), filter_output=z, controller_state=z,
+                     theta_true=np.zeros(0), torque_limit=np.ones(n),
+                     joint_names=robot.joint_names,
+                     config={"robot": {"name": "ur5", "urdf": str(robot.urdf_path)}})
+
+
+def main() -> None:
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp())
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [("two_link_20s.html", run(RunSpec(duration=20.0)), None)]
+    robot = ur5()
+    cases.append(("ur5_20s.html", sine_result(robot, 20.0), robot))
+    for name, result, rob in cases:
+        path = out / name
+        s = export_html(result, path, robot=rob)
+        print(f"{name}: {path.stat().st_size / 1e6:.2f} MB ({path.stat().st_size} bytes), "
+              f"{s.n_frames} frames at {s.fps:g} frames/s over {s.duration_s:g} s")
+
+
+if __name__ == "__main__":
+    main()
