@@ -556,8 +556,11 @@ def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None 
     if path.is_dir():
         raise ConfigError(f"HTML output {str(path)!r} is a folder; give a file name like run.html")
     html, summary = scene_html(result, robot, options)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    except OSError as exc:
+        raise ConfigError(f"cannot write the HTML file {str(path)!r}: {exc}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(html)

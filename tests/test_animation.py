@@ -8,7 +8,6 @@ except under CI (``CI=true``), where a missing browser is a failure.
 from __future__ import annotations
 
 import base64
-import json
 import os
 import re
 import shutil
@@ -24,7 +23,7 @@ import pinocchio as pin
 import pytest
 
 from oft_control import animation
-from oft_control.animation import AnimationOptions, CameraView, frame_indices, scene_html
+from oft_control.animation import AnimationOptions, frame_indices, scene_html
 from oft_control.errors import ConfigError, ResultError
 from oft_control.results import SimResult, load_result, save_result
 from oft_control.robot import Robot, load_robot
@@ -390,3 +389,12 @@ def test_live_port_in_use_is_a_clear_error(two_link_dir):
         proc = oft("animate", two_link_dir, "--port", port, "--serve-for", "5")
     assert proc.returncode == 2
     assert f"port {port} on 127.0.0.1 is in use" in proc.stderr
+
+
+def test_meshcat_is_imported_only_when_animating():
+    """The core, the CLI and even `oft_control.animation` itself import meshcat lazily."""
+    code = ("import sys, oft_control, oft_control.cli, oft_control.animation; "
+            "assert 'meshcat' not in sys.modules, 'meshcat imported eagerly'")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
