@@ -39,10 +39,9 @@ LINK_HUES = {"link1 (blue)": 220.0, "link2 (orange)": 33.0, "tip (red)": 0.0}
 
 def chromium() -> str:
     """Path of the Chromium binary, or skip (fail under CI) when there is none."""
-    path = os.environ.get("OFT_CHROMIUM") or shutil.which("chromium") or (
-        "/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None)
-    if path:
-        return path
+    for path in (os.environ.get("OFT_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium"):
+        if path and os.path.isfile(path) and os.access(path, os.X_OK):
+            return path
     reason = ("Chromium not found (install the Debian packages chromium and chromium-driver; "
               "`make test` does that as root)")
     if os.environ.get("CI", "").lower() == "true":
@@ -131,6 +130,20 @@ def two_link_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def two_link_robot() -> Robot:
     return load_robot("two_link")
+
+
+def test_missing_chromium_skips_locally_but_fails_under_ci(monkeypatch, tmp_path):
+    """The browser tests may only be skipped outside CI (`make test` installs Chromium)."""
+    monkeypatch.setenv("OFT_CHROMIUM", str(tmp_path / "no-such-chromium"))
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    real_isfile = os.path.isfile
+    monkeypatch.setattr(os.path, "isfile", lambda p: False if "chromium" in str(p) else real_isfile(p))
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="Chromium not found"):
+        chromium()
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="under CI"):
+        chromium()
 
 
 # --- decimation and scene content (no browser) -------------------------------------------------
