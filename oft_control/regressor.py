@@ -149,30 +149,41 @@ def random_states(robot: Robot, count: int, rng: np.random.Generator):
 class BaseParameterRegressor(Regressor):
     """Pinocchio's full regressor reduced to a base (identifiable) parameter set.
 
-    The base set comes from QR with column pivoting on Y_full stacked at `samples` random
-    states; a column is dependent when its |R_ii| ≤ `rank_tol` · |R_00|. Then
-    Y_base = Y_full[:, independent] and θ_base = π[independent] + β π[dependent].
+    The full parameter vector is π (10 per body, `Robot.standard_parameters`), followed by the
+    n rotor inertias ``model.armature`` when any is non-zero (RNEA adds armature·q̈, so those
+    columns are diag(q̈)). The base set comes from QR with column pivoting on the full
+    regressor stacked at `samples` random states: a column is dependent when its
+    |R_ii| ≤ `rank_tol` · |R_00|. Then Y_base = Y_full[:, independent] and
+    θ_base = K π_full with K = [I | β] (`base_map`), so Y_base θ_base = Y_full π_full = RNEA.
 
     Args:
         robot: the arm (its kinematics are used; its inertias only give `true_parameters`).
-        samples: number of random states stacked (default 20 per full parameter / joints).
-        rank_tol: relative tolerance of the numerical rank.
+        samples: number of random states stacked (default max(50, 20 · full size / joints)).
+        rank_tol: relative tolerance of the numerical rank (the gap between the last kept and
+            the first dropped |R_ii| / |R_00| is about 1e-2 → 1e-15 for UR5 and Panda).
         seed: seed of the random states.
+        include_armature: add the rotor-inertia columns (default: when any armature ≠ 0).
     """
 
     def __init__(self, robot: Robot, samples: int | None = None, rank_tol: float = 1e-8,
-                 seed: int = 0) -> None:
+                 seed: int = 0, include_armature: bool | None = None) -> None:
         self.robot = robot.copy()
         self.num_joints = robot.nv
-        n_full = 10 * robot.num_bodies
+        if include_armature is None:
+            include_armature = bool(np.any(np.asarray(robot.model.armature) != 0))
+        self.include_armature = include_armature
+        n_full = 10 * robot.num_bodies + (robot.nv if include_armature else 0)
+        self.num_full_parameters = n_full
         samples = samples or max(50, 20 * n_full // robot.nv)
         rng = np.random.default_rng(seed)
-        stacked = np.vstack([full_regressor(self.robot, q, v, a)
+        stacked = np.vstack([self._full(q, v, a)
                              for q, v, a in random_states(self.robot, samples, rng)])
         _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
         diag = np.abs(np.diag(r))
         rank = int(np.sum(diag > rank_tol * diag[0]))
         self.rank_tol = rank_tol
+        self.rank_gap = (float(diag[rank - 1] / diag[0]),
+                         float(diag[rank] / diag[0]) if rank < diag.size else 0.0)
         self.independent = np.sort(perm[:rank])
         order = np.argsort(perm[:rank])            # keep the base columns in π order
         r1, r2 = r[:rank, :rank], r[:rank, rank:]
@@ -182,13 +193,29 @@ class BaseParameterRegressor(Regressor):
         self.condition_number = float(np.linalg.cond(stacked[:, self.independent]))
         body_fields = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"]
         bodies = list(robot.model.names)[1:]
-        self.parameter_names = [f"{bodies[i // 10]}.{body_fields[i % 10]}" +
+        full_names = ([f"{bodies[i // 10]}.{body_fields[i % 10]}" for i in range(10 * len(bodies))]
+                      + ([f"{b}.armature" for b in bodies] if include_armature else []))
+        self.full_parameter_names = full_names
+        self.parameter_names = [full_names[i] +
                                 ("+..." if np.any(np.abs(self.beta[k]) > 1e-12) else "")
                                 for k, i in enumerate(self.independent)]
 
+    def _full(self, q, v, a) -> np.ndarray:
+        y = full_regressor(self.robot, q, v, a)
+        if self.include_armature:
+            y = np.hstack([y, np.diag(np.asarray(a, float))])
+        return y
+
+    def full_parameters(self, robot: Robot) -> np.ndarray:
+        """π_full of a robot: its standard parameters (and armature, if included)."""
+        pi = robot.standard_parameters()
+        if self.include_armature:
+            pi = np.concatenate([pi, np.asarray(robot.model.armature, float)])
+        return pi
+
     def base_map(self) -> np.ndarray:
-        """K (p × 10·bodies) with θ_base = K π."""
-        k = np.zeros((len(self.independent), 10 * self.robot.num_bodies))
+        """K (p × full size) with θ_base = K π_full."""
+        k = np.zeros((len(self.independent), self.num_full_parameters))
         k[np.arange(len(self.independent)), self.independent] = 1.0
         k[:, self.dependent] += self.beta
         return k
@@ -197,10 +224,10 @@ class BaseParameterRegressor(Regressor):
         if robot.num_bodies != self.robot.num_bodies:
             raise ConfigError(f"{robot.name} has {robot.num_bodies} bodies; this regressor was "
                               f"built for {self.robot.num_bodies}")
-        return self.base_map() @ robot.standard_parameters()
+        return self.base_map() @ self.full_parameters(robot)
 
     def _y(self, q, v, a) -> np.ndarray:
-        return full_regressor(self.robot, q, v, a)[:, self.independent]
+        return self._full(q, v, a)[:, self.independent]
 
     def matrix(self, q, v, a) -> np.ndarray:
         single, (q, v, a) = _as_batch(q, v, a)

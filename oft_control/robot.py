@@ -31,6 +31,10 @@ class Robot:
         urdf_path: the URDF the model came from, if any (used by the animation).
         package_dirs: folders that resolve ``package://`` mesh URIs of that URDF.
         effort_limit: τ_max per joint, N·m (a copy; the model's own limits are not used afterwards).
+        home: a home posture q (rad), e.g. the SRDF reference posture; None → `neutral_posture`.
+        locked_joints: joints removed from the URDF's model and the value (rad or m) they are
+            locked at (e.g. Panda's fingers), so a viewer can rebuild the full posture.
+        source: where the model came from: ``bundled``, ``example-robot-data`` or ``urdf``.
     """
 
     model: pin.Model
@@ -38,6 +42,9 @@ class Robot:
     urdf_path: Path | None = None
     package_dirs: tuple[Path, ...] = ()
     effort_limit: np.ndarray = field(default=None)  # type: ignore[assignment]
+    home: np.ndarray | None = None
+    locked_joints: dict[str, float] = field(default_factory=dict)
+    source: str = "urdf"
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -48,6 +55,11 @@ class Robot:
             raise ConfigError(
                 f"effort limit {format_vector(self.effort_limit, 'N·m')} has "
                 f"{self.effort_limit.size} values; {self.name} has {self.model.nv} joints")
+        if self.home is not None:
+            self.home = np.asarray(self.home, dtype=float).copy()
+            if self.home.shape != (self.model.nq,):
+                raise ConfigError(f"home posture {format_vector(self.home, 'rad')} has "
+                                  f"{self.home.size} values; {self.name} has {self.model.nq}")
         self.data = self.model.createData()
 
     # --- sizes and names ---------------------------------------------------------------------
@@ -70,6 +82,12 @@ class Robot:
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper joint position limits, rad."""
         return (np.array(self.model.lowerPositionLimit), np.array(self.model.upperPositionLimit))
+
+    def home_posture(self) -> np.ndarray:
+        """The home posture q (rad): `home` if set, else the neutral posture moved inside the limits."""
+        if self.home is not None:
+            return self.home.copy()
+        return neutral_posture(self.model)
 
     @property
     def num_bodies(self) -> int:
@@ -116,7 +134,7 @@ class Robot:
         model = self.model.copy()
         for j in range(1, model.njoints):
             model.inertias[j] = pin.Inertia.FromDynamicParameters(pi[10 * (j - 1):10 * j])
-        return Robot(model, self.name, self.urdf_path, self.package_dirs, self.effort_limit)
+        return self._replace(model=model)
 
     def with_effort_limit(self, limit) -> "Robot":
         """A copy of this robot with other torque limits τ_max (N·m, one per joint, > 0)."""
@@ -126,15 +144,66 @@ class Robot:
                               f"values; {self.name} has {self.nv} joints {self.joint_names}")
         if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
             raise ConfigError(f"torque limit {format_vector(limit, 'N·m')} must be finite and > 0")
-        return Robot(self.model.copy(), self.name, self.urdf_path, self.package_dirs, limit)
+        return self._replace(effort_limit=limit)
 
     def copy(self) -> "Robot":
         """An independent copy (own model and data)."""
-        return Robot(self.model.copy(), self.name, self.urdf_path, self.package_dirs,
-                     self.effort_limit.copy())
+        return self._replace()
+
+    def _replace(self, **changes) -> "Robot":
+        values = {"model": self.model.copy(), "name": self.name, "urdf_path": self.urdf_path,
+                  "package_dirs": self.package_dirs, "effort_limit": self.effort_limit.copy(),
+                  "home": self.home, "locked_joints": dict(self.locked_joints),
+                  "source": self.source}
+        values.update(changes)
+        return Robot(**values)
 
     def __deepcopy__(self, memo) -> "Robot":
         return self.copy()
+
+
+def neutral_posture(model: pin.Model, margin: float = 0.1) -> np.ndarray:
+    """Pinocchio's neutral q moved inside the position limits by `margin` × range (bounded joints)."""
+    q = pin.neutral(model)
+    lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+    bounded = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3) & (hi > lo)
+    pad = margin * (hi - lo)
+    q[bounded] = np.clip(q[bounded], lo[bounded] + pad[bounded], hi[bounded] - pad[bounded])
+    return q
+
+
+# --- catalog -----------------------------------------------------------------------------------
+
+_UR_HOME = (0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0)
+ERD_HOMES: dict[str, tuple[float, ...]] = {
+    name: _UR_HOME for name in ("ur3", "ur3_limited", "ur5", "ur5_limited", "ur10", "ur10_limited")}
+"""Home postures (rad) for example-robot-data arms without an SRDF reference posture:
+the UR elbow-up pose (upper arm vertical, forearm horizontal, tool pointing down)."""
+ERD_LOCKED_JOINTS: dict[str, tuple[str, ...]] = {
+    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+    "panda_collision": ("panda_finger_joint1", "panda_finger_joint2"),
+}
+"""Joints locked by default (an arm tracks with its arm joints; the gripper is a payload)."""
+ERD_LOADER_FIXES: dict[str, str] = {"ur3": "UR3Loader"}
+"""example-robot-data 5.0 maps ``ur3`` to its UR5 loader; we load the UR3's own file instead."""
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """One loadable robot: its name, where it comes from, and notes for ``oft robots``."""
+
+    name: str
+    source: str
+    detail: str
+
+
+@dataclass(frozen=True)
+class _ErdSource:
+    urdf: Path
+    package_dir: Path
+    srdf: Path | None
+    ref_posture: str | None
+    rotor_parameters: bool
 
 
 def bundled_robot_names() -> list[str]:
@@ -142,24 +211,194 @@ def bundled_robot_names() -> list[str]:
     return sorted(p.stem for p in URDF_DIR.glob("*.urdf"))
 
 
-def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...] = ()) -> Robot:
-    """Load a fixed-base arm from a URDF file."""
-    path = Path(path)
-    if not path.is_file():
-        raise RobotLoadError(f"URDF file {str(path)!r} does not exist")
+def _erd_loaders() -> dict:
     try:
-        model = pin.buildModelFromUrdf(str(path))
-    except (ValueError, RuntimeError) as exc:
-        raise RobotLoadError(f"{path}: Pinocchio could not build a model: {exc}") from None
-    return Robot(model, name or path.stem, path.resolve(), tuple(package_dirs) or (path.resolve().parent,))
+        from example_robot_data import robots_loader
+    except ImportError:          # the package is a dependency, but keep bundled robots usable
+        return {}
+    loaders = dict(robots_loader.ROBOTS)
+    for name, cls in ERD_LOADER_FIXES.items():
+        if hasattr(robots_loader, cls):
+            loaders[name] = getattr(robots_loader, cls)
+    return loaders
 
 
-def load_robot(spec: str | Path) -> Robot:
-    """Load a robot by bundled name (``two_link``) or by URDF path."""
+def erd_robot_names(fixed_base_only: bool = True) -> list[str]:
+    """example-robot-data names loadable from a URDF (fixed-base ones only by default)."""
+    return sorted(name for name, cls in _erd_loaders().items()
+                  if cls.urdf_filename and not (fixed_base_only and cls.free_flyer))
+
+
+def _erd_source(name: str) -> _ErdSource:
+    from example_robot_data.robots_loader import getModelPath
+
+    cls = _erd_loaders()[name]
+    if cls.free_flyer:
+        raise RobotLoadError(f"{name!r} is a floating-base robot in example-robot-data; "
+                             f"oft_control is for fixed-base arms (e.g. {erd_robot_names()[:6]}…)")
+    if not cls.urdf_filename:
+        raise RobotLoadError(f"{name!r} comes as an SDF file in example-robot-data; only URDF "
+                             f"models are supported")
+    rel = Path(cls.path) / cls.urdf_subpath / cls.urdf_filename
+    try:
+        model_path = Path(getModelPath(str(rel)))
+    except OSError as exc:
+        raise RobotLoadError(f"example-robot-data has no file for {name!r}: {exc}") from None
+    srdf = (model_path / cls.path / cls.srdf_subpath / cls.srdf_filename
+            if cls.srdf_filename else None)
+    return _ErdSource(model_path / rel, (model_path / ".." / "..").resolve(), srdf,
+                      cls.ref_posture, bool(cls.has_rotor_parameters))
+
+
+def available_robots() -> list[RobotEntry]:
+    """Everything `load_robot` accepts by name (a URDF path is accepted as well)."""
+    entries = [RobotEntry(n, "bundled", str(URDF_DIR / f"{n}.urdf")) for n in bundled_robot_names()]
+    loaders = _erd_loaders()
+    for name in erd_robot_names():
+        cls = loaders[name]
+        notes = [f"{cls.path}/{cls.urdf_subpath}/{cls.urdf_filename}"]
+        if name in ERD_LOADER_FIXES:
+            notes.append("own file (example-robot-data's 'ur3' returns the UR5)")
+        if name in ERD_LOCKED_JOINTS:
+            notes.append(f"locked: {', '.join(ERD_LOCKED_JOINTS[name])}")
+        entries.append(RobotEntry(name, "example-robot-data", "; ".join(notes)))
+    return entries
+
+
+# --- loading -----------------------------------------------------------------------------------
+
+def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...] = (), *,
+              effort_limit=None, lock_joints: tuple[str, ...] = (), home=None,
+              check: bool = True, source: str = "urdf", srdf: Path | None = None,
+              reference_posture: str | None = None, rotor_parameters: bool = False) -> Robot:
+    """Load a fixed-base arm from a URDF file (validated first; see `urdf_file.read_urdf`).
+
+    Args:
+        path: the URDF file; ``package://`` meshes are searched in `package_dirs`, the file's
+            ancestor folders and ROS_PACKAGE_PATH.
+        name: the robot's name (default: the file stem).
+        effort_limit: τ_max per joint, N·m; required when the URDF's limits are 0, missing
+            or unbounded.
+        lock_joints: joints to lock (at the reference posture, else 0 moved inside the limits).
+        home: home posture q (rad) of the arm after locking.
+        check: run the load-time integrity checks (positive masses, physical inertias).
+        srdf, reference_posture, rotor_parameters: SRDF file, posture name and whether to read
+            rotor inertias (armature) from it (example-robot-data models).
+    """
+    from .urdf_file import captured_stderr, check_finite_limits, first_error_line, read_urdf
+
+    info = read_urdf(Path(path), tuple(Path(d) for d in package_dirs))
+    name = name or info.path.stem
+    with captured_stderr() as err:
+        try:
+            model = pin.buildModelFromXML(info.xml)
+        except (ValueError, RuntimeError) as exc:
+            failure = exc
+        else:
+            failure = None
+    if failure is not None:
+        detail = first_error_line(err[0] if err else "") or str(failure)
+        raise RobotLoadError(f"{info.path}: Pinocchio could not build a model: {detail}")
+    model.name = name
+    if info.continuous_joints:
+        log.info("%s: continuous joints %s are modelled as unbounded revolute joints",
+                 name, info.continuous_joints)
+
+    reference = None
+    if srdf is not None and Path(srdf).is_file():
+        with captured_stderr():
+            if rotor_parameters:
+                pin.loadRotorParameters(model, str(srdf), False)
+                model.armature = np.multiply(np.asarray(model.rotorInertia).ravel(),
+                                             np.square(np.asarray(model.rotorGearRatio).ravel()))
+            pin.loadReferenceConfigurations(model, str(srdf), False)
+        if reference_posture and reference_posture in model.referenceConfigurations:
+            reference = np.array(model.referenceConfigurations[reference_posture])
+
+    locked: dict[str, float] = {}
+    if lock_joints:
+        names = list(model.names)
+        unknown = [j for j in lock_joints if j not in names]
+        if unknown:
+            raise RobotLoadError(f"{name}: cannot lock {unknown}: no such joint; joints are "
+                                 f"{names[1:]}")
+        q_lock = reference if reference is not None else neutral_posture(model, 0.0)
+        ids = [model.getJointId(j) for j in lock_joints]
+        for j, jid in zip(lock_joints, ids):
+            if model.joints[jid].nq != 1:
+                raise RobotLoadError(f"{name}: joint {j!r} has {model.joints[jid].nq} "
+                                     f"coordinates; only 1-dof joints can be locked")
+            locked[j] = float(q_lock[model.joints[jid].idx_q])
+        full = model
+        model = pin.buildReducedModel(full, ids, q_lock)
+        model.name = name
+        if reference is not None:
+            reference = np.concatenate([
+                reference[full.joints[full.getJointId(model.names[k])].idx_q:][:model.joints[k].nq]
+                for k in range(1, model.njoints)])
+
+    if home is None and reference is not None:
+        home = reference
+    if model.nq != model.nv:
+        raise RobotLoadError(f"{name}: nq = {model.nq} ≠ nv = {model.nv}; oft_control handles "
+                             f"one-coordinate joints only")
+    if effort_limit is None:
+        bad = check_finite_limits(model.effortLimit)
+        if bad.size:
+            joint_names = list(model.names)[1:]
+            values = ", ".join(f"{joint_names[i]} = {model.effortLimit[i]:g}" for i in bad)
+            raise RobotLoadError(
+                f"{name}: unusable effort limits ({values} N·m: 0, missing or unbounded); "
+                f"supply {model.nv} torque limits (load_robot(..., effort_limit=[...]) or "
+                f"oft --torque-limit a,b,…)")
+    else:
+        effort_limit = np.asarray(effort_limit, dtype=float).ravel()
+        if effort_limit.shape != (model.nv,) or check_finite_limits(effort_limit).size:
+            raise ConfigError(f"torque limit {format_vector(effort_limit, 'N·m')} must have "
+                              f"{model.nv} finite values > 0 (joints {list(model.names)[1:]})")
+    robot = Robot(model, name, info.path, info.package_dirs, effort_limit, home, locked, source)
+    if check:
+        from .checks import inertial_problems
+
+        problems = inertial_problems(robot, info.links)
+        if problems:
+            more = f" (and {len(problems) - 1} more; run `oft check`)" if len(problems) > 1 else ""
+            raise RobotLoadError(f"{name}: {problems[0]}{more}")
+    return robot
+
+
+def load_robot(spec: str | Path, *, effort_limit=None, lock_joints: tuple[str, ...] | None = None,
+               home=None, package_dirs: tuple[Path, ...] = (), check: bool = True) -> Robot:
+    """Load a fixed-base arm by bundled name, example-robot-data name, or URDF path.
+
+    Args:
+        spec: ``two_link`` (bundled), ``ur5``, ``panda``, … (example-robot-data; see
+            `available_robots`), or the path of a ``.urdf`` file.
+        effort_limit: τ_max per joint, N·m (default: the URDF's effort limits).
+        lock_joints: joints to lock (default: none, Panda's fingers for ``panda``).
+        home: home posture q, rad (default: SRDF reference, a catalog pose, or neutral).
+        package_dirs: extra folders for ``package://`` meshes of a URDF path.
+        check: run the load-time integrity checks.
+    """
     text = str(spec)
+    common = dict(effort_limit=effort_limit, home=home, check=check)
     if text in bundled_robot_names():
-        return load_urdf(URDF_DIR / f"{text}.urdf", text)
+        return load_urdf(URDF_DIR / f"{text}.urdf", text, lock_joints=tuple(lock_joints or ()),
+                         source="bundled", **common)
     if text.endswith(".urdf") or Path(text).is_file():
-        return load_urdf(Path(text))
+        return load_urdf(Path(text), package_dirs=package_dirs,
+                         lock_joints=tuple(lock_joints or ()), **common)
+    loaders = _erd_loaders()
+    if text in loaders:
+        src = _erd_source(text)
+        if home is None and text in ERD_HOMES:
+            common["home"] = ERD_HOMES[text]
+        locks = ERD_LOCKED_JOINTS.get(text, ()) if lock_joints is None else tuple(lock_joints)
+        return load_urdf(src.urdf, text, (src.package_dir,), lock_joints=locks,
+                         source="example-robot-data", srdf=src.srdf,
+                         reference_posture=src.ref_posture, rotor_parameters=src.rotor_parameters,
+                         **common)
     raise RobotLoadError(f"unknown robot {text!r}: valid are the bundled names "
-                         f"{bundled_robot_names()} or a path to a .urdf file")
+                         f"{bundled_robot_names()}, example-robot-data arms such as "
+                         f"{[n for n in ('ur5', 'panda', 'ur10', 'kinova') if n in loaders]} "
+                         f"(`oft robots` lists all), or a path to a .urdf file")
