@@ -118,3 +118,55 @@ def paper_trajectory(name: str) -> MultiSineTrajectory:
         return PAPER_TRAJECTORIES[name]
     except KeyError:
         raise ConfigError(f"unknown trajectory {name!r}; valid: {sorted(PAPER_TRAJECTORIES)}") from None
+
+
+HOME_TRAJECTORY_NAME = "home"
+
+
+def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float = 1.0,
+                    ramp_rate: float = 2.0, margin: float = 0.05,
+                    name: str = HOME_TRAJECTORY_NAME) -> MultiSineTrajectory:
+    """A smooth default trajectory for an n-joint arm: two sines per joint around `home`.
+
+    q_d,i = b_i + (1 − exp(−α t³)) (0.7 A_i sin(ω_i t) + 0.3 A_i sin(2.1 ω_i t)) with
+    ω_i = `frequency` · (1 + 0.15 i) rad/s (different per joint, so every joint moves and the
+    parameters are excited), α = `ramp_rate`. It stays inside the limits: the offset b is
+    `home` moved at least `margin` (rad) + A_i inside [lower, upper], and A_i ≤ `amplitude`
+    is reduced on joints whose range is too small. Unbounded joints (|limit| > 1e3) keep A.
+
+    Args:
+        home: home posture, rad (n,).
+        lower, upper: joint position limits, rad (n,).
+        amplitude: A, rad, > 0.
+        frequency: ω of joint 1, rad/s, > 0.
+        ramp_rate: α of the smooth start, 1/s³.
+        margin: distance kept from the limits, rad.
+    """
+    home = np.asarray(home, dtype=float).ravel()
+    lo = np.asarray(lower, dtype=float).ravel()
+    hi = np.asarray(upper, dtype=float).ravel()
+    n = home.size
+    if lo.shape != (n,) or hi.shape != (n,):
+        raise ConfigError(f"home has {n} values but the limits have {lo.size} and {hi.size}")
+    for label, value in (("amplitude", amplitude), ("frequency", frequency),
+                         ("ramp_rate", ramp_rate)):
+        if not np.isfinite(value) or value <= 0:
+            raise ConfigError(f"home trajectory: {label} = {value!r} must be a finite number > 0")
+    if np.any(hi <= lo):
+        bad = np.flatnonzero(hi <= lo)
+        raise ConfigError(f"home trajectory: joints {bad.tolist()} have upper ≤ lower limit")
+    bounded_lo = np.where(np.abs(lo) < 1e3, lo, -np.inf)
+    bounded_hi = np.where(np.abs(hi) < 1e3, hi, np.inf)
+    half_room = np.where(np.isfinite(bounded_hi - bounded_lo),
+                         0.5 * (bounded_hi - bounded_lo) - margin, np.inf)
+    amp = np.minimum(amplitude, np.maximum(half_room, 0.0))
+    if np.any(amp <= 0):
+        bad = np.flatnonzero(amp <= 0)
+        raise ConfigError(f"home trajectory: joints {bad.tolist()} have a range of "
+                          f"{(hi - lo)[bad].round(4).tolist()} rad, too small for a margin of "
+                          f"{margin} rad")
+    offset = np.clip(home, bounded_lo + margin + amp, bounded_hi - margin - amp)
+    omega = frequency * (1.0 + 0.15 * np.arange(n))
+    amplitudes = np.stack([0.7 * amp, 0.3 * amp], axis=1)
+    frequencies = np.stack([omega, 2.1 * omega], axis=1)
+    return MultiSineTrajectory(name, offset, amplitudes, frequencies, np.full(n, ramp_rate))
