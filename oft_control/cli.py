@@ -1,4 +1,5 @@
-"""The ``oft`` command: ``oft run`` reproduces the paper's two-link experiment (and more)."""
+"""The ``oft`` command: ``oft run`` reproduces the paper's two-link experiment and runs any arm;
+``oft robots`` lists the loadable arms; ``oft check`` reports a model's integrity checks."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import logging
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .errors import OftError
@@ -47,17 +49,33 @@ def non_negative_float(text: str) -> float:
     return value
 
 
+GAIN_NAMES = ("k_damping", "k_stiffness", "sigma", "filter_pole", "filter_gain",
+              "adaptation_gain", "xi")
+
+
+def gain_override(text: str) -> tuple[str, tuple[float, ...]]:
+    """Parse ``name=v1,v2,…`` (argparse type of ``--gain``)."""
+    name, sep, values = text.partition("=")
+    if not sep or name not in GAIN_NAMES:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=V1,V2,… with NAME one of "
+                                         f"{', '.join(GAIN_NAMES)}")
+    return name, float_list(values)
+
+
 def add_run_parser(sub) -> None:
     """``oft run``: simulate one closed-loop run, print a summary, write a results folder."""
     p = sub.add_parser("run", help="simulate one run (default: the paper's two-link experiment)",
                        description="Simulate the adaptive OFT controller and write a results folder.")
-    p.add_argument("--robot", default="two_link", help="robot name or URDF path (default two_link)")
+    p.add_argument("--robot", default="two_link", metavar="NAME_OR_URDF",
+                   help="bundled or example-robot-data name (`oft robots`) or a .urdf path "
+                        "(default two_link)")
     p.add_argument("--preset", default="recommended", choices=["recommended", "seed"],
                    help="gain preset (default recommended)")
     p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLERS),
                    help="controller (default adaptive_oft)")
-    p.add_argument("--trajectory", default="T1", choices=["T1", "T2", "T3"],
-                   help="desired trajectory (default T1)")
+    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
+                   help="desired trajectory: T1–T3 (two-link arm) or home (two sines per joint "
+                        "around the home posture; default T1 on two_link, home otherwise)")
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
     p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
@@ -66,8 +84,16 @@ def add_run_parser(sub) -> None:
                    help="simulated time, s (default 20)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
                    help="RK4 step, s (default 0.001)")
-    p.add_argument("--torque-limit", type=float_list, default=None, metavar="A,B",
-                   help="torque limits per joint, N·m (default: the URDF's, 150,15)")
+    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
+                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    p.add_argument("--home", type=float_list, default=None, metavar="Q1,Q2,…",
+                   help="home posture of the 'home' trajectory, rad, one per joint")
+    p.add_argument("--amplitude", type=positive_float, default=None, metavar="RAD",
+                   help="amplitude of the 'home' trajectory, rad (default 0.2)")
+    p.add_argument("--gain", action="append", type=gain_override, default=[],
+                   metavar="NAME=V1,V2,…",
+                   help="override one gain (k_damping, k_stiffness, sigma, filter_pole, "
+                        "filter_gain, adaptation_gain, xi); repeatable")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="results folder (default: a fresh folder under results/)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
@@ -79,8 +105,11 @@ def cmd_run(args) -> int:
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
                    controller=args.controller, theta0_scale=args.theta0_scale,
                    q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
-                   torque_limit=args.torque_limit)
-    out = args.out or fresh_result_dir(Path("results"), f"{spec.robot}-{spec.preset}-{spec.trajectory}")
+                   torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
+                   gains=dict(args.gain) or None)
+    trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
+    label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
+    out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
     check_output_folder(out)
     start = time.perf_counter()
     result = run(spec)
@@ -90,18 +119,25 @@ def cmd_run(args) -> int:
         from .plots import save_figures
         figures = save_figures
     save_result(result, out, figures=figures)
-    print(format_summary(result.metrics(), spec, out, sim_time))
+    resolved = replace(spec, trajectory=result.config.get("run_spec", {}).get("trajectory",
+                                                                          spec.trajectory))
+    print(format_summary(result.metrics(), resolved, out, sim_time))
     return 0 if result.status == "ok" else 1
 
 
 def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
     """A readable table of the run's metrics."""
-    def vec(values, fmt="{:.1f}"):
-        return "(" + ", ".join(fmt.format(v) for v in values) + ")"
+    def vec(values, fmt=None):
+        def one(v):
+            return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 10 else f"{v:.3g}")
+        return "(" + ", ".join(one(v) for v in values) + ")"
+
+    def params(values):
+        return vec(values, "{:.3f}") if len(values) <= 8 else f"{len(values)} values"
 
     settle = m["settling_time_s"]
     rows = [
-        ("robot / trajectory", f"{spec.robot} / {spec.trajectory}"),
+        ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
         ("controller / preset", f"{spec.controller} / {spec.preset}"),
         ("θ̂(0)", f"{spec.theta0_scale:g} · θ"),
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
@@ -113,13 +149,77 @@ def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
         ("peak torque applied", vec(m["peak_torque_applied_Nm"]) + " N·m"),
         ("torque limit", vec(m["torque_limit_Nm"]) + " N·m"),
         ("time clipped", f"{m['saturated_time_s']:.3f} s ({100 * m['saturated_fraction']:.2f} %)"),
-        ("θ true", vec(m["theta_true"], "{:.3f}")),
-        ("θ̂ final", vec(m["theta_hat_final"], "{:.3f}")),
+        ("θ true", params(m["theta_true"])),
+        ("θ̂ final", params(m["theta_hat_final"])),
+        ("‖θ̂ − θ‖ / ‖θ‖ final", _relative_error(m["theta_hat_final"], m["theta_true"])),
         ("wall time", f"{wall:.2f} s for {m['duration_s']:g} s simulated"),
         ("results", str(out)),
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def _relative_error(estimate, truth) -> str:
+    import numpy as np
+
+    estimate, truth = np.asarray(estimate, float), np.asarray(truth, float)
+    if estimate.size == 0 or estimate.shape != truth.shape or not np.linalg.norm(truth) > 0:
+        return "n/a"
+    return f"{np.linalg.norm(estimate - truth) / np.linalg.norm(truth):.3g}"
+
+
+def add_robots_parser(sub) -> None:
+    """``oft robots``: list the robots `load_robot` accepts by name."""
+    p = sub.add_parser("robots", help="list the loadable robots",
+                       description="List the bundled and example-robot-data arms (a URDF path "
+                                   "is accepted as well).")
+    p.add_argument("--load", action="store_true",
+                   help="load each one and show its joints and torque limits (slower)")
+    p.set_defaults(func=cmd_robots)
+
+
+def cmd_robots(args) -> int:
+    """Run ``oft robots``."""
+    from .errors import OftError as _OftError
+    from .robot import available_robots, load_robot
+
+    entries = available_robots()
+    width = max(len(e.name) for e in entries)
+    for e in entries:
+        line = f"{e.name:<{width}}  {e.source:<18}  {e.detail}"
+        if args.load:
+            try:
+                r = load_robot(e.name)
+                line += f"  [{r.nv} joints, limits {', '.join(f'{x:g}' for x in r.effort_limit)} N·m]"
+            except _OftError as exc:
+                line += f"  [not loadable: {exc}]"
+        print(line)
+    print("Floating-base models of example-robot-data are refused; any fixed-base URDF file "
+          "can be given as a path.")
+    return 0
+
+
+def add_check_parser(sub) -> None:
+    """``oft check``: integrity checks of a model, with figures and pass/fail."""
+    p = sub.add_parser("check", help="check a robot model (dynamics identities, base parameters)",
+                       description="Load a robot without the load-time checks and report every "
+                                   "integrity check with its figure; exit status 1 on failure.")
+    p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
+    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
+                   help="torque limits, N·m, one per joint (needed when the URDF has none)")
+    p.add_argument("--samples", type=int, default=20, help="random states per identity check")
+    p.set_defaults(func=cmd_check)
+
+
+def cmd_check(args) -> int:
+    """Run ``oft check``."""
+    from .checks import check_robot
+    from .robot import load_robot
+
+    robot = load_robot(args.robot, effort_limit=args.torque_limit, check=False)
+    report = check_robot(robot, samples=max(1, args.samples))
+    print(report.format())
+    return 0 if report.passed else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -128,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     sub = parser.add_subparsers(dest="command", required=True)
     add_run_parser(sub)
+    add_robots_parser(sub)
+    add_check_parser(sub)
     return parser
 
 

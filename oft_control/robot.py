@@ -346,7 +346,10 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
         bad = check_finite_limits(model.effortLimit)
         if bad.size:
             joint_names = list(model.names)[1:]
-            values = ", ".join(f"{joint_names[i]} = {model.effortLimit[i]:g}" for i in bad)
+            values = ", ".join(f"{joint_names[i]} = " + ("missing" if joint_names[i] in
+                                                         info.missing_effort
+                                                         else f"{model.effortLimit[i]:g}")
+                               for i in bad)
             raise RobotLoadError(
                 f"{name}: unusable effort limits ({values} N·m: 0, missing or unbounded); "
                 f"supply {model.nv} torque limits (load_robot(..., effort_limit=[...]) or "

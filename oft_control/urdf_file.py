@@ -102,6 +102,7 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
     if root.tag != "robot":
         raise _fail(path, f"the root element is <{root.tag}>; a URDF starts with <robot>")
 
+    _check_elements(path, root)
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
@@ -143,6 +144,20 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise _fail(path, f"the links must form one tree; roots found: {roots}")
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        children.setdefault(j.parent, []).append(j.child)
+    reached, stack = set(), [roots[0]]
+    while stack:
+        link = stack.pop()
+        reached.add(link)
+        stack.extend(c for c in children.get(link, []) if c not in reached)
+    if len(reached) != len(links):
+        raise _fail(path, f"links {sorted(set(links) - reached)} are not connected to the root "
+                          f"link {roots[0]!r} (a cycle or a detached chain)")
+    for j in joints:
+        if j.type in MOVING_TYPES and not np.linalg.norm(np.asarray(j.axis, float)) > 0:
+            raise _fail(path, f"joint {j.name!r}: axis {np.asarray(j.axis).tolist()} is zero")
 
     search = package_search_dirs(path, package_dirs)
     found_dirs: list[Path] = [Path(d) for d in package_dirs]
@@ -164,6 +179,50 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
     xml = etree.tostring(root, encoding="unicode")
     return UrdfInfo(path.resolve(), xml, links, {j.name: j.type for j in joints}, continuous,
                     missing_effort, tuple(found_dirs) or (path.resolve().parent,))
+
+
+_NUMBERS = {"origin": {"xyz": 3, "rpy": 3}, "axis": {"xyz": 3}, "mass": {"value": 1},
+            "inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+            "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1}}
+
+
+def _check_elements(path: Path, root) -> None:
+    """Required names and elements, unique names, and well-formed numbers, naming the element."""
+    if not root.get("name"):
+        raise _fail(path, "the <robot> element has no name attribute")
+    seen: dict[str, set] = {"link": set(), "joint": set()}
+    for kind in ("link", "joint"):
+        for element in root.findall(kind):
+            name = element.get("name")
+            if not name:
+                raise _fail(path, f"a <{kind}> (line {element.sourceline}) has no name attribute")
+            if name in seen[kind]:
+                raise _fail(path, f"{kind} name {name!r} is used twice (line {element.sourceline})")
+            seen[kind].add(name)
+            owner = f"{kind} {name!r}"
+            if kind == "joint":
+                kinds = MOVING_TYPES + REFUSED_TYPES + ("fixed",)
+                if element.get("type") not in kinds:
+                    raise _fail(path, f"{owner}: type {element.get('type')!r} is not a URDF "
+                                      f"joint type {list(kinds)}")
+                for role in ("parent", "child"):
+                    tag = element.find(role)
+                    if tag is None or not tag.get("link"):
+                        raise _fail(path, f"{owner} has no <{role} link=\"…\"/> element")
+            for tag, attributes in _NUMBERS.items():
+                for sub in element.iter(tag):
+                    for attribute, count in attributes.items():
+                        text = sub.get(attribute)
+                        if text is None:
+                            continue
+                        try:
+                            values = [float(x) for x in text.split()]
+                        except ValueError:
+                            values = []
+                        if len(values) != count:
+                            raise _fail(path, f"{owner}: <{tag} {attribute}=\"{text}\"> needs "
+                                              f"{count} number{'s' if count > 1 else ''} "
+                                              f"(line {sub.sourceline})")
 
 
 def _normalise(root) -> tuple[list[str], list[str]]:

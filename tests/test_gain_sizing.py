@@ -1,0 +1,29 @@
+"""Per-joint gains from the torque margin, capped by inertia (MATH.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oft_control.controllers.gains import GainSizing, margin_sized_gains
+from oft_control.errors import ConfigError
+
+
+def test_margin_share_and_inertia_cap():
+    limit, peak = np.array([150.0, 28.0]), np.array([30.0, 0.5])
+    m_ii = np.array([2.0, 0.017])                       # a shoulder and a UR5-like last wrist
+    g = margin_sized_gains(limit, peak, m_ii, theta_nominal=[2.0, 0.0, 0.5])
+    # shoulder: 0.25 · 120 = 30 N·m < cap 2 · 80² / 100 = 128; wrist: cap 0.017 · 64 = 1.088.
+    np.testing.assert_allclose(g.k_stiffness, [30.0, 1.088])
+    np.testing.assert_allclose(g.k_damping, g.k_stiffness)
+    assert np.all(g.k_damping + g.k_stiffness <= limit - peak)   # feedback within the margin
+    # filter mode √(K (B + σ) / M) ≤ ω = 80 rad/s on every joint
+    assert np.all(np.sqrt(g.k_stiffness * (g.filter_gain + g.sigma) / m_ii) <= 80 + 1e-9)
+    np.testing.assert_allclose(g.adaptation_gain, [20.0, 10 * 2e-3, 5.0])   # 10|θ|, floor 1e-3·max
+
+
+def test_no_margin_and_bad_sizing():
+    with pytest.raises(ConfigError, match=r"no torque margin on joints \[1\]"):
+        margin_sized_gains([10.0, 5.0], [1.0, 5.0], [1.0, 1.0], [1.0])
+    with pytest.raises(ConfigError, match="share"):
+        GainSizing(share=0.8)
