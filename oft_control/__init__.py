@@ -3,17 +3,19 @@
 Flat public API; see README.md. Units: rad, rad/s, N·m, s.
 """
 
+from .checks import CheckReport, check_robot
 from .controllers import (AdaptiveOFT, Controller, FixedModelOFT, OFTGains, OracleController,
                           ReferenceSample, two_link_preset)
+from .controllers.gains import GainSizing, margin_sized_gains
 from .errors import (ConfigError, InfeasibleTrajectoryError, OftError, ResultError,
                      RobotLoadError)
 from .feasibility import check_feasibility, required_torque
 from .regressor import BaseParameterRegressor, Regressor, TwoLinkRegressor
 from .results import SimResult, compute_metrics, load_result, save_result
-from .robot import Robot, load_robot
+from .robot import Robot, available_robots, load_robot
 from .scenarios import RunSpec, build_run, run
 from .simulation import SimulationOptions, simulate
-from .trajectory import MultiSineTrajectory, TrajectorySample, paper_trajectory
+from .trajectory import MultiSineTrajectory, TrajectorySample, home_trajectory, paper_trajectory
 
 __version__ = "0.1.0"
 
@@ -24,5 +26,6 @@ __all__ = [
     "BaseParameterRegressor", "Regressor", "TwoLinkRegressor", "SimResult", "compute_metrics",
     "load_result", "save_result", "Robot", "load_robot", "RunSpec", "build_run", "run",
     "SimulationOptions", "simulate", "MultiSineTrajectory", "TrajectorySample",
-    "paper_trajectory", "__version__",
+    "paper_trajectory", "__version__", "CheckReport", "check_robot", "GainSizing",
+    "margin_sized_gains", "available_robots", "home_trajectory",
 ]

@@ -46,6 +46,7 @@ class CheckReport:
 
     @property
     def passed(self) -> bool:
+        """True when no row has status ``FAIL`` (warnings do not fail)."""
         return all(r.status != "FAIL" for r in self.rows)
 
     def format(self) -> str:
