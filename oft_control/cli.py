@@ -129,7 +129,7 @@ def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
     """A readable table of the run's metrics."""
     def vec(values, fmt=None):
         def one(v):
-            return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 10 else f"{v:.3g}")
+            return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
         return "(" + ", ".join(one(v) for v in values) + ")"
 
     def params(values):

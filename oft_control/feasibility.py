@@ -24,7 +24,7 @@ def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: f
     over = np.flatnonzero(peak >= robot.effort_limit)
     if over.size:
         names = robot.joint_names
-        detail = "; ".join(f"{names[i]} needs {peak[i]:.1f} N·m, has {robot.effort_limit[i]:.1f}"
+        detail = "; ".join(f"{names[i]} needs {peak[i]:.4g} N·m, has {robot.effort_limit[i]:.4g}"
                            for i in over)
         raise InfeasibleTrajectoryError(
             f"trajectory {trajectory.name!r} is infeasible on {robot.name}: it needs up to "

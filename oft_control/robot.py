@@ -5,7 +5,6 @@ All quantities are in SI units: q in rad, v in rad/s, a in rad/s², τ in N·m.
 
 from __future__ import annotations
 
-import copy
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path

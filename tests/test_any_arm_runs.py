@@ -9,7 +9,7 @@ import pytest
 
 from oft_control.cli import main
 from oft_control.controllers import TWO_LINK_PRESETS
-from oft_control.errors import ConfigError
+from oft_control.errors import ConfigError, InfeasibleTrajectoryError
 from oft_control.regressor import BaseParameterRegressor, TwoLinkRegressor
 from oft_control.scenarios import RunSpec, build_run, run
 
@@ -48,6 +48,8 @@ def test_n_joint_requests_checked():
         build_run(RunSpec(robot="ur5", preset="seed", duration=1.0))
     with pytest.raises(ConfigError, match="6 finite values"):
         build_run(RunSpec(robot="ur5", torque_limit=(150.0, 15.0), duration=1.0))
+    with pytest.raises(InfeasibleTrajectoryError, match=r"wrist_3_joint needs 0.01\d+ N·m, has 0.01"):
+        build_run(RunSpec(robot="ur5", torque_limit=(150, 150, 150, 28, 28, 0.01), duration=2.0))
     built = build_run(RunSpec(robot="ur5", duration=1.0, gains={"k_stiffness": [5.0] * 6}))
     np.testing.assert_allclose(built.controller.gains.k_stiffness, 5.0)
 
