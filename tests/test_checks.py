@@ -11,7 +11,7 @@ from oft_control.checks import check_robot, gravity_bound
 from oft_control.cli import main
 from oft_control.urdf_file import captured_stderr, first_error_line
 
-from conftest import three_link_urdf
+from urdf_samples import three_link_urdf, write_urdf  # noqa: F401  (write_urdf is a fixture)
 
 
 def _rows(report):

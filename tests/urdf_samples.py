@@ -1,4 +1,4 @@
-"""Shared test helpers: writing small URDF files into a temporary folder."""
+"""Small URDF files for the tests (import `three_link_urdf` and the `write_urdf` fixture)."""
 
 from __future__ import annotations
 
