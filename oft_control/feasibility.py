@@ -24,7 +24,11 @@ def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: f
     over = np.flatnonzero(peak >= robot.effort_limit)
     if over.size:
         names = robot.joint_names
-        detail = "; ".join(f"{names[i]} needs {peak[i]:.4g} N·m, has {robot.effort_limit[i]:.4g}"
+
+        def num(x: float) -> str:
+            return f"{x:.1f}" if abs(x) >= 1 else f"{x:.3g}"
+
+        detail = "; ".join(f"{names[i]} needs {num(peak[i])} N·m, has {num(robot.effort_limit[i])}"
                            for i in over)
         raise InfeasibleTrajectoryError(
             f"trajectory {trajectory.name!r} is infeasible on {robot.name}: it needs up to "

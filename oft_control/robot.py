@@ -137,13 +137,8 @@ class Robot:
 
     def with_effort_limit(self, limit) -> "Robot":
         """A copy of this robot with other torque limits τ_max (N·m, one per joint, > 0)."""
-        limit = np.asarray(limit, dtype=float).ravel()
-        if limit.shape != (self.nv,):
-            raise ConfigError(f"torque limit {format_vector(limit, 'N·m')} has {limit.size} "
-                              f"values; {self.name} has {self.nv} joints {self.joint_names}")
-        if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
-            raise ConfigError(f"torque limit {format_vector(limit, 'N·m')} must be finite and > 0")
-        return self._replace(effort_limit=limit)
+        return self._replace(effort_limit=validated_torque_limit(limit, self.name,
+                                                                 self.joint_names))
 
     def copy(self) -> "Robot":
         """An independent copy (own model and data)."""
@@ -159,6 +154,17 @@ class Robot:
 
     def __deepcopy__(self, memo) -> "Robot":
         return self.copy()
+
+
+def validated_torque_limit(limit, name: str, joint_names: list[str]) -> np.ndarray:
+    """τ_max as a float array: one finite value > 0 per joint, else `ConfigError`."""
+    limit = np.asarray(limit, dtype=float).ravel()
+    if limit.shape != (len(joint_names),):
+        raise ConfigError(f"torque limit {format_vector(limit, 'N·m')} has {limit.size} "
+                          f"values; {name} has {len(joint_names)} joints {joint_names}")
+    if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
+        raise ConfigError(f"torque limit {format_vector(limit, 'N·m')} must be finite and > 0")
+    return limit
 
 
 def neutral_posture(model: pin.Model, margin: float = 0.1) -> np.ndarray:
@@ -354,10 +360,7 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
                 f"supply {model.nv} torque limits (load_robot(..., effort_limit=[...]) or "
                 f"oft --torque-limit a,b,…)")
     else:
-        effort_limit = np.asarray(effort_limit, dtype=float).ravel()
-        if effort_limit.shape != (model.nv,) or check_finite_limits(effort_limit).size:
-            raise ConfigError(f"torque limit {format_vector(effort_limit, 'N·m')} must have "
-                              f"{model.nv} finite values > 0 (joints {list(model.names)[1:]})")
+        effort_limit = validated_torque_limit(effort_limit, name, list(model.names)[1:])
     robot = Robot(model, name, info.path, info.package_dirs, effort_limit, home, locked, source)
     if check:
         from .checks import inertial_problems

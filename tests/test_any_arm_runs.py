@@ -46,9 +46,9 @@ def test_n_joint_requests_checked():
         build_run(RunSpec(robot="ur5", trajectory="T1", duration=1.0))
     with pytest.raises(ConfigError, match=r"preset 'seed' is for the two-link arm"):
         build_run(RunSpec(robot="ur5", preset="seed", duration=1.0))
-    with pytest.raises(ConfigError, match="6 finite values"):
+    with pytest.raises(ConfigError, match="has 2 values; ur5 has 6 joints"):
         build_run(RunSpec(robot="ur5", torque_limit=(150.0, 15.0), duration=1.0))
-    with pytest.raises(InfeasibleTrajectoryError, match=r"wrist_3_joint needs 0.01\d+ N·m, has 0.01"):
+    with pytest.raises(InfeasibleTrajectoryError, match=r"wrist_3_joint needs 0.01\d+ N·m, has 0.01\)"):
         build_run(RunSpec(robot="ur5", torque_limit=(150, 150, 150, 28, 28, 0.01), duration=2.0))
     built = build_run(RunSpec(robot="ur5", duration=1.0, gains={"k_stiffness": [5.0] * 6}))
     np.testing.assert_allclose(built.controller.gains.k_stiffness, 5.0)
@@ -66,5 +66,5 @@ def test_cli_run_any_arm_same_summary_keys(tmp_path, capsys):
     assert set(a) == set(b)
     assert main(["run", "--robot", "ur5", "--torque-limit", "150,15", "--duration", "0.2",
                  "--out", str(tmp_path / "c")]) == 2
-    assert "6 finite values" in capsys.readouterr().err
+    assert "has 2 values; ur5 has 6 joints" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()                  # no half-written results folder

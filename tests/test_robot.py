@@ -63,7 +63,7 @@ def test_bad_effort_limits_refused_unless_supplied():
         load_robot("double_pendulum")
     r = load_robot("double_pendulum", effort_limit=[5.0, 3.0])
     np.testing.assert_allclose(r.effort_limit, [5.0, 3.0])
-    with pytest.raises(ConfigError, match="2 finite values"):
+    with pytest.raises(ConfigError, match="must be finite and > 0"):
         load_robot("double_pendulum", effort_limit=[5.0, np.inf])
 
 
