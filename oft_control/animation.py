@@ -96,6 +96,36 @@ class AnimationOptions:
 
 # --- robot and frames -----------------------------------------------------------------------
 
+def _recorded_robot(info: dict) -> Robot:
+    """The robot a result's ``config["robot"]`` describes.
+
+    The name is used only when it loads the very URDF that was recorded (a bundled or
+    example-robot-data arm); otherwise the recorded URDF path is loaded, so a user's
+    ``x/ur5.urdf`` is never drawn as example-robot-data's UR5. The viewer needs no torque
+    limits and no integrity checks, so the recorded limits are passed and checks are off.
+    """
+    name, urdf = info.get("name"), info.get("urdf")
+    limits = info.get("torque_limit_Nm")
+    errors = []
+    if name:
+        try:
+            candidate = load_robot(name, effort_limit=limits, check=False)
+            if not urdf or (candidate.urdf_path and Path(urdf).resolve()
+                            == Path(candidate.urdf_path).resolve()):
+                return candidate
+        except (RobotLoadError, ConfigError) as exc:
+            errors.append(str(exc))
+    if urdf:
+        try:
+            return load_robot(urdf, effort_limit=limits, check=False)
+        except (RobotLoadError, ConfigError) as exc:
+            errors.append(str(exc))
+    raise ResultError(
+        f"cannot tell which robot this result shows (config robot name {name!r}, urdf "
+        f"{urdf!r}): {'; '.join(errors) or 'no robot in the configuration'}; "
+        f"pass the robot explicitly (oft animate --robot NAME_OR_URDF)")
+
+
 def resolve_robot(result: SimResult, robot: Robot | str | Path | None = None) -> Robot:
     """The robot to draw `result` with.
 
@@ -110,22 +140,7 @@ def resolve_robot(result: SimResult, robot: Robot | str | Path | None = None) ->
         chosen = load_robot(robot)
     else:
         info = result.config.get("robot", {}) if isinstance(result.config, dict) else {}
-        name, urdf = info.get("name"), info.get("urdf")
-        errors = []
-        chosen = None
-        for spec in (name, urdf):
-            if not spec:
-                continue
-            try:
-                chosen = load_robot(spec)
-                break
-            except RobotLoadError as exc:
-                errors.append(str(exc))
-        if chosen is None:
-            raise ResultError(
-                f"cannot tell which robot this result shows (config robot name {name!r}, urdf "
-                f"{urdf!r}): {'; '.join(errors) or 'no robot in the configuration'}; "
-                f"pass the robot explicitly (oft animate --robot NAME_OR_URDF)")
+        chosen = _recorded_robot(info)
     n = result.q.shape[1] if result.q.ndim == 2 else -1
     if n != chosen.nq:
         raise ResultError(f"the result has {n} joint positions per sample but robot "
@@ -549,12 +564,21 @@ def scene_html(result: SimResult, robot: Robot | str | Path | None = None,
     return vis.static_html(), summary
 
 
-def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None = None,
-                options: AnimationOptions = AnimationOptions()) -> SceneSummary:
-    """Write the animation of `result` to one offline HTML file at `path` (atomically)."""
+def check_html_target(path: Path) -> Path:
+    """Refuse an HTML output that is a folder or an existing file that is not HTML."""
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"HTML output {str(path)!r} is a folder; give a file name like run.html")
+    if path.exists() and path.suffix.lower() not in (".html", ".htm"):
+        raise ConfigError(f"HTML output {str(path)!r} exists and is not an .html file; "
+                          f"refusing to overwrite it (give a new file name like run.html)")
+    return path
+
+
+def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None = None,
+                options: AnimationOptions = AnimationOptions()) -> SceneSummary:
+    """Write the animation of `result` to one offline HTML file at `path` (atomically)."""
+    path = check_html_target(path)
     html, summary = scene_html(result, robot, options)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -275,9 +275,9 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
                                          np.abs(numeric).max()))
         return CheckRow(label, f"{worst:.1e} rel", "≤ 1e-6", "pass" if worst <= 1e-6 else "FAIL")
 
-    home = home_trajectory(robot.home_posture(), lower, upper)
     rows.append(_check("Ẏ_d vs time difference", "≤ 1e-6",
-                       lambda: ydot(base[0], home, "Ẏ_d vs time difference")))
+                       lambda: ydot(base[0], home_trajectory(robot.home_posture(), lower, upper),
+                                    "Ẏ_d vs time difference")))
     if two_link:
         rows.append(_check("Ẏ_d closed form (T3)", "≤ 1e-6",
                            lambda: ydot(TwoLinkRegressor(), paper_trajectory("T3"),

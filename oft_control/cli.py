@@ -10,9 +10,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .errors import ConfigError, OftError
+from .errors import OftError
 from .results import check_output_folder, save_result
-from .scenarios import CONTROLLERS, RunSpec, fresh_result_dir, run
+from .scenarios import CONTROLLERS, RunSpec, build_run, fresh_result_dir, simulate_built
 
 log = logging.getLogger("oft_control")
 
@@ -35,6 +35,17 @@ def _number(text: str, allow_zero: bool) -> float:
     if not (value >= 0 if allow_zero else value > 0) or value == float("inf"):
         raise argparse.ArgumentTypeError(
             f"{text} must be a finite number {'≥' if allow_zero else '>'} 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """Parse a whole number ≥ 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be ≥ 1")
     return value
 
 
@@ -112,10 +123,12 @@ def cmd_run(args) -> int:
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
     check_output_folder(out)
-    if args.html is not None and args.html.is_dir():
-        raise ConfigError(f"--html {str(args.html)!r} is a folder; give a file name like run.html")
+    if args.html is not None:
+        from .animation import check_html_target
+        check_html_target(args.html)
     start = time.perf_counter()
-    result = run(spec)
+    built = build_run(spec)
+    result = simulate_built(built)
     sim_time = time.perf_counter() - start
     figures = None
     if not args.no_plots:
@@ -127,7 +140,7 @@ def cmd_run(args) -> int:
     print(format_summary(result.metrics(), resolved, out, sim_time))
     if args.html is not None:
         from .animation import export_html
-        summary = export_html(result, args.html)
+        summary = export_html(result, args.html, robot=built.robot)
         print(_html_line(args.html, summary))
     return 0 if result.status == "ok" else 1
 
@@ -270,7 +283,8 @@ def add_check_parser(sub) -> None:
     p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
     p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
                    help="torque limits, N·m, one per joint (needed when the URDF has none)")
-    p.add_argument("--samples", type=int, default=20, help="random states per identity check")
+    p.add_argument("--samples", type=positive_int, default=20,
+                   help="random states per identity check (≥ 1, default 20)")
     p.set_defaults(func=cmd_check)
 
 
@@ -280,7 +294,7 @@ def cmd_check(args) -> int:
     from .robot import load_robot
 
     robot = load_robot(args.robot, effort_limit=args.torque_limit, check=False)
-    report = check_robot(robot, samples=max(1, args.samples))
+    report = check_robot(robot, samples=args.samples)
     print(report.format())
     return 0 if report.passed else 1
 

@@ -21,7 +21,7 @@ def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: f
                       dt: float = 1e-3) -> np.ndarray:
     """Return sup_t |τ_d| (N·m) or raise `InfeasibleTrajectoryError` naming the joints over limit."""
     peak = np.abs(required_torque(robot, trajectory, duration, dt)).max(axis=0)
-    over = np.flatnonzero(peak >= robot.effort_limit)
+    over = np.flatnonzero(~(peak < robot.effort_limit))   # NaN counts as over
     if over.size:
         names = robot.joint_names
 

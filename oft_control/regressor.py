@@ -178,7 +178,7 @@ class BaseParameterRegressor(Regressor):
         rng = np.random.default_rng(seed)
         stacked = np.vstack([self._full(q, v, a)
                              for q, v, a in random_states(self.robot, samples, rng)])
-        _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
+        r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
         diag = np.abs(np.diag(r))
         rank = int(np.sum(diag > rank_tol * diag[0]))
         self.rank_tol = rank_tol
@@ -190,7 +190,8 @@ class BaseParameterRegressor(Regressor):
         beta = scipy.linalg.solve_triangular(r1, r2)          # (rank, n_full - rank)
         self.dependent = perm[rank:]
         self.beta = beta[order]
-        self.condition_number = float(np.linalg.cond(stacked[:, self.independent]))
+        # cond(Y_stacked[:, base columns]) = cond(R1): column order does not change singular values.
+        self.condition_number = float(np.linalg.cond(r1))
         body_fields = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"]
         bodies = list(robot.model.names)[1:]
         full_names = ([f"{bodies[i // 10]}.{body_fields[i % 10]}" for i in range(10 * len(bodies))]

@@ -102,8 +102,8 @@ def compute_metrics(r: SimResult, settle_tol: float = SETTLE_TOLERANCE_RAD,
         "settling_time_s": settling,
         "max_error_after_5s_rad": float(after5.max()) if after5.size else None,
         "rms_error_rad": float(np.sqrt(np.mean(r.tracking_error ** 2))),
-        "peak_torque_cmd_Nm": np.abs(r.tau_cmd).max(axis=0).tolist(),
-        "peak_torque_applied_Nm": np.abs(r.tau_applied).max(axis=0).tolist(),
+        "peak_torque_cmd_Nm": _finite_peak(r.tau_cmd),
+        "peak_torque_applied_Nm": _finite_peak(r.tau_applied),
         "torque_limit_Nm": r.torque_limit.tolist(),
         "saturated_fraction": float(clipped.any(axis=1).mean()),
         "saturated_time_s": float(clipped.any(axis=1).mean() * end),
@@ -111,6 +111,12 @@ def compute_metrics(r: SimResult, settle_tol: float = SETTLE_TOLERANCE_RAD,
         "theta_hat_final": r.theta_hat[-1].tolist() if r.theta_hat.size else [],
         "wall_time_s": r.wall_time_s,
     }
+
+
+def _finite_peak(tau: np.ndarray) -> list[float]:
+    """max |τ| per joint over the finite samples (a diverged run's last sample may be NaN)."""
+    mag = np.abs(tau)
+    return np.where(np.isfinite(mag), mag, -np.inf).max(axis=0).tolist()
 
 
 # --- save / load ---------------------------------------------------------------------------
@@ -126,7 +132,9 @@ def is_result_folder(path: Path) -> bool:
 
 def check_output_folder(folder: Path) -> Path:
     """Raise `ResultError` unless `folder` is new, empty, or an earlier result (safe to replace)."""
-    folder = Path(folder)
+    folder = Path(folder).resolve()
+    if any(p.exists() and not p.is_dir() for p in folder.parents):
+        raise ResultError(f"output {str(folder)!r} cannot be created: a parent is a file")
     if folder.exists() and not (folder.is_dir() and is_result_folder(folder)):
         what = "a file" if not folder.is_dir() else (
             "a folder that is not an oft_control result" if any(folder.iterdir()) else None)
@@ -145,8 +153,14 @@ def save_result(result: SimResult, folder: Path, figures=None) -> Path:
     `figures`, if given, is a callable ``figures(result, tmp_folder)`` that writes plots.
     """
     folder = check_output_folder(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)          # mkdtemp makes 0700; a result is a normal folder
+    except OSError as exc:
+        raise ResultError(f"cannot write the result folder {str(folder)!r}: {exc}") from None
     try:
         arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
         np.savez_compressed(tmp / "result.npz", **arrays)

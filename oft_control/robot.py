@@ -16,7 +16,7 @@ from .errors import ConfigError, RobotLoadError, format_vector
 
 log = logging.getLogger(__name__)
 
-URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
+URDF_DIR = Path(__file__).resolve().parent / "urdf"   # a link to the top-level urdf/
 """Folder of the URDF files bundled with oft_control (``two_link`` …)."""
 
 
@@ -344,6 +344,9 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
 
     if home is None and reference is not None:
         home = reference
+    if model.nv == 0:
+        raise RobotLoadError(f"{name}: the model has no moving joint (a fixed-base arm needs at "
+                             f"least one revolute or prismatic joint)")
     if model.nq != model.nv:
         raise RobotLoadError(f"{name}: nq = {model.nq} ≠ nv = {model.nv}; oft_control handles "
                              f"one-coordinate joints only")

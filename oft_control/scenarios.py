@@ -103,6 +103,10 @@ def build_run(spec: RunSpec) -> BuiltRun:
         raise ConfigError(f"unknown controller {spec.controller!r}; valid: {list(CONTROLLERS)}")
     if not np.isfinite(spec.theta0_scale) or spec.theta0_scale < 0:
         raise ConfigError(f"theta0_scale = {spec.theta0_scale!r} must be a finite number ≥ 0")
+    for field_name in ("q0_offset", "home", "torque_limit"):
+        value = getattr(spec, field_name)
+        if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+            raise ConfigError(f"{field_name} = {list(value)} must hold finite numbers")
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
@@ -111,15 +115,18 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if name == HOME_TRAJECTORY_NAME:
         lower, upper = robot.position_limits
         trajectory = home_trajectory(robot.home_posture(), lower, upper,
-                                     amplitude=spec.amplitude or DEFAULT_AMPLITUDE)
+                                     amplitude=DEFAULT_AMPLITUDE if spec.amplitude is None
+                                     else spec.amplitude)
     elif name in PAPER_TRAJECTORIES and two_link:
         trajectory = paper_trajectory(name)
     else:
         valid = sorted(PAPER_TRAJECTORIES) + [HOME_TRAJECTORY_NAME] if two_link \
             else [HOME_TRAJECTORY_NAME]
         raise ConfigError(f"trajectory {name!r} is not available on {robot.name}; valid: {valid}")
-    if spec.amplitude is not None and name != HOME_TRAJECTORY_NAME:
-        raise ConfigError(f"amplitude applies to the 'home' trajectory only (got {name!r})")
+    for field_name in ("amplitude", "home"):
+        if getattr(spec, field_name) is not None and name != HOME_TRAJECTORY_NAME:
+            raise ConfigError(f"{field_name} applies to the 'home' trajectory only "
+                              f"(got trajectory {name!r})")
     peak = check_feasibility(robot, trajectory, spec.duration)
     if two_link:
         regressor: Regressor = TwoLinkRegressor()
@@ -150,15 +157,25 @@ def apply_gain_overrides(gains: OFTGains, overrides: dict | None) -> OFTGains:
     if unknown:
         raise ConfigError(f"unknown gain(s) {sorted(unknown)}; valid: "
                           f"{list(OFTGains.__dataclass_fields__)}")
-    scalar = {"sigma", "xi"}
-    return replace(gains, **{k: (float(np.asarray(v, float).ravel()[0]) if k in scalar
-                                 else np.asarray(v, dtype=float).ravel())
-                             for k, v in overrides.items()})
+    values = {}
+    for k, v in overrides.items():
+        arr = np.asarray(v, dtype=float).ravel()
+        if k in ("sigma", "xi"):
+            if arr.size != 1:
+                raise ConfigError(f"gain {k} = {arr.tolist()} takes one value")
+            values[k] = float(arr[0])
+        else:
+            values[k] = arr
+    return replace(gains, **values)
 
 
 def run(spec: RunSpec) -> SimResult:
     """Build and simulate one run; the spec is stored in the result's configuration."""
-    built = build_run(spec)
+    return simulate_built(build_run(spec))
+
+
+def simulate_built(built: BuiltRun) -> SimResult:
+    """Simulate a run made by `build_run`."""
     return simulate(built.robot, built.controller, built.options, built.regressor,
                     config={"run_spec": built.spec.to_dict(),
                             "peak_required_torque_Nm": built.peak_required_torque.tolist()})

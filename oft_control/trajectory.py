@@ -55,6 +55,10 @@ class MultiSineTrajectory:
                 f"trajectory {self.name!r}: offset needs shape (n,), amplitudes and frequencies "
                 f"(n, K), ramp_rate (n,); got {self.offset.shape}, {self.amplitudes.shape}, "
                 f"{self.frequencies.shape}, {self.ramp_rate.shape}")
+        for attr in ("offset", "amplitudes", "frequencies"):
+            if not np.all(np.isfinite(getattr(self, attr))):
+                raise ConfigError(f"trajectory {self.name!r}: {attr} "
+                                  f"{getattr(self, attr).tolist()} must hold finite numbers")
         if np.any(self.ramp_rate <= 0) or not np.all(np.isfinite(self.ramp_rate)):
             raise ConfigError(f"trajectory {self.name!r}: ramp_rate {self.ramp_rate} must be > 0")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -117,6 +118,9 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
             if absent:
                 raise _fail(path, f"joint {j.name!r}: <limit> has no {' or '.join(absent)} "
                                   f"attribute (a {j.type} joint needs lower and upper)")
+            if not float(j.limit.lower) <= float(j.limit.upper):
+                raise _fail(path, f"joint {j.name!r}: <limit> lower = {j.limit.lower} must not "
+                                  f"exceed upper = {j.limit.upper}")
     errors: list = []
     urdf.validate(validation_fn=lambda errs: errors.extend(errs) or not errs)
     # A missing effort/velocity is handled as a missing effort limit (refused unless supplied).
@@ -242,7 +246,12 @@ def _normalise(root) -> tuple[list[str], list[str]]:
                 limit = etree.SubElement(joint, "limit")
             limit.set("lower", f"{-UNBOUNDED:g}")
             limit.set("upper", f"{UNBOUNDED:g}")
-        if limit.get("effort") is None:
+        effort = limit.get("effort")
+        try:
+            usable = effort is not None and math.isfinite(float(effort))
+        except ValueError:
+            usable = True            # a malformed number: let the parser name it
+        if not usable:               # missing or inf/nan: refused later unless supplied
             missing.append(name)
             limit.set("effort", "0")
         if limit.get("velocity") is None:

@@ -411,3 +411,19 @@ def test_meshcat_is_imported_only_when_animating():
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_recorded_user_urdf_is_drawn_not_the_bundled_namesake(tmp_path):
+    """A result of a user's x/two_link.urdf (l1 = 1.6 m) is drawn with that file, not the bundled arm."""
+    from oft_control.animation import resolve_robot
+    from oft_control.robot import URDF_DIR
+    from oft_control.scenarios import RunSpec, run
+
+    (tmp_path / "x").mkdir()
+    user = tmp_path / "x" / "two_link.urdf"
+    user.write_text((URDF_DIR / "two_link.urdf").read_text().replace(
+        '<origin xyz="1 0 0" rpy="0 0 0"/>\n    <axis', '<origin xyz="1.6 0 0" rpy="0 0 0"/>\n    <axis'))
+    result = run(RunSpec(robot=str(user), duration=0.2, torque_limit=(400.0, 100.0)))
+    drawn = resolve_robot(result)
+    assert drawn.urdf_path == user.resolve()
+    assert drawn.model.jointPlacements[2].translation[0] == pytest.approx(1.6)

@@ -31,6 +31,9 @@ def test_short_run_writes_results_and_summary(tmp_path, capsys):
     (["--torque-limit", "150,15,3"], "3 values; two_link has 2 joints"),
     (["--q0-offset=0.1"], "q0_offset = [0.1] needs 2 values"),
     (["--torque-limit", "150,-1"], "must be finite and > 0"),
+    (["--q0-offset=nan,0"], "q0_offset = [nan, 0.0] must hold finite numbers"),
+    (["--gain", "sigma=5,6"], "gain sigma = [5.0, 6.0] takes one value"),
+    (["--home", "0.1,0.2"], "home applies to the 'home' trajectory only"),
 ])
 def test_refused_before_simulating(tmp_path, capsys, args, message):
     """Infeasible or malformed requests exit 2 with the numbers, and write nothing."""
@@ -62,3 +65,20 @@ def test_unrelated_output_folder_is_never_overwritten(tmp_path, capsys):
     code, _, err = _run(["--duration", "1", "--out", str(keep), "--no-plots"], capsys)
     assert code == 2 and "not an oft_control result" in err
     assert (keep / "notes.txt").read_text() == "keep me"
+
+
+def test_output_below_a_file_is_a_clear_error(tmp_path, capsys):
+    """--out under a path whose parent is a file: one error line, exit 2 (no traceback)."""
+    (tmp_path / "afile").write_text("x")
+    code, _, err = _run(["--duration", "1", "--out", str(tmp_path / "afile" / "sub")], capsys)
+    assert code == 2 and "a parent is a file" in err and "Traceback" not in err
+
+
+def test_html_target_that_is_not_html_is_refused(tmp_path, capsys):
+    """--html onto an existing non-HTML file (e.g. a summary.json) is refused before the run."""
+    precious = tmp_path / "summary.json"
+    precious.write_text("{}")
+    code, _, err = _run(["--duration", "1", "--no-plots", "--out", str(tmp_path / "r"),
+                         "--html", str(precious)], capsys)
+    assert code == 2 and "is not an .html file" in err
+    assert precious.read_text() == "{}" and not (tmp_path / "r").exists()

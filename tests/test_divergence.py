@@ -21,4 +21,7 @@ def test_falling_arm_is_reported_as_diverged(two_link, closed_form):
     assert "exceeds the bound 1 rad" in r.message
     assert r.t[-1] < 5.0 and np.isfinite(r.q).all()
     assert np.abs(r.tracking_error[-1]).max() > 1.0
-    assert r.metrics()["settling_time_s"] is None
+    m = r.metrics()
+    assert m["settling_time_s"] is None
+    assert np.all(np.isfinite(m["peak_torque_cmd_Nm"]))            # a NaN last row is ignored
+    assert m["peak_torque_applied_Nm"] == [1.0, 1.0]

@@ -23,7 +23,8 @@ def test_default_run_settles_below_1e3_within_5s(default_run):
 def test_default_run_torques_within_limits_and_never_clipped(default_run):
     """Peak applied |τ| ≈ (85.3, 9.4) N·m within (150, 15) N·m; commanded never exceeds them."""
     m = default_run.metrics()
-    assert np.all(np.array(m["peak_torque_applied_Nm"]) <= [150.0, 15.0])
+    assert np.all(np.array(m["peak_torque_cmd_Nm"]) < [150.0, 15.0])       # commanded, not clipped
+    np.testing.assert_allclose(m["peak_torque_applied_Nm"], [85.3, 9.4], atol=0.05)
     assert m["saturated_fraction"] == 0.0
     np.testing.assert_array_equal(default_run.tau_cmd, default_run.tau_applied)
 
@@ -34,7 +35,7 @@ def test_seed_tuning_from_zero_does_not_settle():
     assert m["status"] == "ok"
     assert m["settling_time_s"] is None
     assert m["final_error_rad"] > 1e-2
-    assert m["peak_torque_applied_Nm"][1] <= 15.0 + 1e-12 and m["saturated_fraction"] > 0
+    assert m["peak_torque_cmd_Nm"][1] > 15.0 and m["saturated_fraction"] > 0
 
 
 def test_fixed_model_with_the_exact_model_also_tracks():
