@@ -2,7 +2,18 @@
 
 The default `SensorModel()` is ideal continuous-time feedback: the controller is evaluated at
 every RK4 stage on the exact q. With `sample_rate_hz` set, the controller runs at that rate on
-held measurements and its torque is held (zero-order hold) between samples.
+held measurements and its torque is held (zero-order hold) between samples:
+
+* the sample instants are t_j = j·T_s (T_s = 1/f_s); the RK4 step is T_s/m for a whole number
+  m of steps per sample (a `dt` that does not divide T_s is reduced to T_s/⌈T_s/dt⌉), so the
+  integration restarts exactly at every sample instant;
+* the reading at t_j is y_j = Q(q(t_j)) + n_j: Q rounds to the encoder resolution 2π/counts
+  (round half to even), n_j ~ N(0, noise_std²) per joint, drawn from
+  ``numpy.random.default_rng(seed)`` in sample order (row j, joint order);
+* with a delay of d samples the controller at t_j gets y_{j−d} (y_0 while j < d);
+* τ_j = τ(t_j, y_{j−d}, z(t_j)) is held (ZOH) over [t_j, t_j + T_s); the controller state z is
+  integrated over that period with the measurement held (its reference signals still vary in
+  time, on the RK4 grid).
 """
 
 from __future__ import annotations
@@ -64,6 +75,64 @@ class SensorModel:
         step = 2 * np.pi / self.encoder_counts_per_rev
         return np.round(q / step) * step
 
+    @property
+    def quantization_step(self) -> float | None:
+        """Encoder resolution 2π/counts, rad (None when exact)."""
+        if self.encoder_counts_per_rev is None:
+            return None
+        return 2 * np.pi / self.encoder_counts_per_rev
+
+    def steps_per_sample(self, dt: float) -> tuple[int, float]:
+        """(m, dt_eff): m RK4 steps of dt_eff = T_s/m per sample period, dt_eff ≤ dt (s).
+
+        m = ⌈T_s/dt⌉ (with a relative tolerance of 1e-9, so dt = T_s/m exactly gives m).
+        """
+        if self.sample_rate_hz is None:
+            raise ConfigError("steps_per_sample needs sample_rate_hz (continuous-time sensor)")
+        period = 1.0 / self.sample_rate_hz
+        m = max(1, int(np.ceil(period / dt * (1 - 1e-9))))
+        return m, period / m
+
     def to_dict(self) -> dict:
         """JSON-ready copy."""
         return asdict(self)
+
+
+class MeasurementNoise:
+    """The seeded noise n_j of one sensor or of a batch (one seed per member), in blocks.
+
+    Member b draws ``default_rng(seeds[b]).standard_normal((block, n))`` block after block, so
+    its sequence does not depend on the block size or on the other members (a batch member
+    sees exactly the noise of its single run).
+
+    Args:
+        sensor: the sensor model (its `noise_std_rad`; its `seed` when `seeds` is None).
+        num_joints: n.
+        seeds: one seed per batch member (None: a single sensor with ``sensor.seed``).
+        block: samples drawn per refill.
+    """
+
+    def __init__(self, sensor: SensorModel, num_joints: int, seeds=None, block: int = 1024) -> None:
+        self.std = float(sensor.noise_std_rad)
+        self.seeds = [int(sensor.seed)] if seeds is None else [int(s) for s in seeds]
+        self.generators = [np.random.default_rng(s) for s in self.seeds]
+        self.block = int(block)
+        self.num_joints = int(num_joints)
+        self.start = -self.block
+        self.values = np.zeros((self.block, len(self.seeds), self.num_joints))
+
+    def sample(self, j: int) -> np.ndarray:
+        """n_j of every member, rad, shape (B, n) (zeros when noise_std_rad = 0)."""
+        if j < self.start or j >= self.start + self.block:
+            if j != self.start + self.block:
+                raise ValueError(f"noise samples are drawn in order: asked for {j} after "
+                                 f"{self.start + self.block - 1}")
+            self.refill()
+        return self.values[j - self.start]
+
+    def refill(self) -> None:
+        """Draw the next block of every member."""
+        self.start += self.block
+        if self.std > 0:
+            for b, rng in enumerate(self.generators):
+                self.values[:, b, :] = self.std * rng.standard_normal((self.block, self.num_joints))
