@@ -52,15 +52,14 @@ def supports(controller) -> bool:
 
 # int config ci[...]
 (N, P, NZ, B, ADAPTIVE, M, D, LOG_EVERY, STEPS, CHUNK, K_FINAL, K_AFTER5, O_REF, WR, O_PAR,
- WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM, KEEP_LOG, STREAMING, NCI) = range(28)
+ WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM, KEEP_LOG, STREAMING, O_PL, NCI) = range(29)
 # scalars f[0:4]
 S_H, S_BOUND, S_QSTEP, S_TOL = range(4)
 
 
 def _offsets_w(n: int, nz: int, p: int, d: int) -> dict:
     """Column offsets inside one member's work row."""
-    names = [("q", n), ("v", n), ("z", nz), ("qs", n), ("vs", n), ("zs", nz), ("ta", n),
-             ("tc", n), ("a", 3 * n), ("zd", 4 * nz), ("qm", n), ("hist", (d + 1) * n),
+    names = [("q", n), ("v", n), ("z", nz), ("zs", nz), ("tc", n), ("a", 3 * n), ("zd", 4 * nz), ("qm", n), ("hist", (d + 1) * n),
              ("e", n), ("tf", n), ("te", n), ("th", max(p, 1)), ("tx", n), ("alive", 1), ("last", 1),
              ("nrow", 1)]
     out, k = {}, 0
@@ -79,11 +78,8 @@ if _HAVE_NUMBA:
         q = 0
         v = q + n
         z = v + n
-        qs = z + nz
-        vs = qs + n
-        zs = vs + n
-        ta = zs + nz
-        tc = ta + n
+        zs = z + nz
+        tc = zs + nz
         a = tc + n
         zd = a + 3 * n
         qm = zd + 4 * nz
@@ -96,7 +92,7 @@ if _HAVE_NUMBA:
         alive = tx + n
         last = alive + 1
         nrow = last + 1
-        return q, v, z, qs, vs, zs, ta, tc, a, zd, qm, hist, e, tf, te, th, tx, alive, last, nrow
+        return q, v, z, zs, tc, a, zd, qm, hist, e, tf, te, th, tx, alive, last, nrow
 
     @njit(cache=True)
     def _control(ci, f, w, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th):
@@ -154,13 +150,16 @@ if _HAVE_NUMBA:
         """
         n, nz, p, nb, m, d = ci[N], ci[NZ], ci[P], ci[B], ci[M], ci[D]
         h, bound, qstep, tol = f[S_H], f[S_BOUND], f[S_QSTEP], f[S_TOL]
-        (oq, ov, oz, oqs, ovs, ozs, ota, otc, oa, ozd, oqm, ohist, oe, otf, ote, oth, otx,
+        (oq, ov, oz, ozs, otc, oa, ozd, oqm, ohist, oe, otf, ote, oth, otx,
          oalive, olast, onrow) = _wofs(n, nz, p, d)
         live = 0
         for b in range(nb):
             w = ci[O_W] + b * ci[WW]
             par = ci[O_PAR] + b * ci[WP]
             lim = par + 4 * n + 2 * p + 2
+            pqs = ci[O_PL] + b * n             # plant input: qs, vs, ta of every member
+            pvs = pqs + nb * n
+            pta = pvs + nb * n
             if f[w + oalive] == 0.0:
                 continue
             if s == 0:
@@ -211,8 +210,8 @@ if _HAVE_NUMBA:
                             f[w + onrow] = row + 1
                         continue
                 for j in range(n):
-                    f[w + oqs + j] = f[w + oq + j]
-                    f[w + ovs + j] = f[w + ov + j]
+                    f[pqs + j] = f[w + oq + j]
+                    f[pvs + j] = f[w + ov + j]
                 for j in range(nz):
                     f[w + ozs + j] = f[w + oz + j]
                 gi = 2 * k
@@ -233,16 +232,16 @@ if _HAVE_NUMBA:
                                  w + oe, w + otf, w + ote, w + oth)
                         for j in range(n):
                             t = f[w + otc + j]
-                            f[w + ota + j] = min(max(t, -f[lim + j]), f[lim + j])
+                            f[pta + j] = min(max(t, -f[lim + j]), f[lim + j])
                     else:
                         _control(ci, f, w, par, gi, w + oqm, w + ozs, w + otx, w + ozd,
                                  w + oe, w + otf, w + ote, w + oth)
                 else:
-                    _control(ci, f, w, par, gi, w + oqs, w + ozs, w + otc, w + ozd,
+                    _control(ci, f, w, par, gi, pqs, w + ozs, w + otc, w + ozd,
                              w + oe, w + otf, w + ote, w + oth)
                     for j in range(n):
                         t = f[w + otc + j]
-                        f[w + ota + j] = min(max(t, -f[lim + j]), f[lim + j])
+                        f[pta + j] = min(max(t, -f[lim + j]), f[lim + j])
                 if ci[STREAMING]:
                     mt = ci[O_MET] + b * ci[WM]
                     err = 0.0
@@ -258,7 +257,7 @@ if _HAVE_NUMBA:
                             sat = True
                         if tcj > f[mt + 6 + j]:
                             f[mt + 6 + j] = tcj
-                        taj = abs(f[w + ota + j])
+                        taj = abs(f[pta + j])
                         if taj > f[mt + 6 + n + j]:
                             f[mt + 6 + n + j] = taj
                     if err >= tol:
@@ -278,7 +277,7 @@ if _HAVE_NUMBA:
                         f[lg + j] = f[w + oq + j]
                         f[lg + n + j] = f[w + ov + j]
                         f[lg + 2 * n + nz + j] = f[w + otc + j]
-                        f[lg + 3 * n + nz + j] = f[w + ota + j]
+                        f[lg + 3 * n + nz + j] = f[pta + j]
                         f[lg + 4 * n + nz + j] = f[w + (oqm if m else oq) + j]
                     for j in range(nz):
                         f[lg + 2 * n + j] = f[w + oz + j]
@@ -290,9 +289,9 @@ if _HAVE_NUMBA:
                 c = h if s == 3 else 0.5 * h
                 # stage s+1 state from the stage-s derivative: v_s is the stage-s velocity
                 for j in range(n):
-                    vsj = f[w + ovs + j]
-                    f[w + oqs + j] = f[w + oq + j] + c * vsj
-                    f[w + ovs + j] = f[w + ov + j] + c * a_in[b * n + j]
+                    vsj = f[pvs + j]
+                    f[pqs + j] = f[w + oq + j] + c * vsj
+                    f[pvs + j] = f[w + ov + j] + c * a_in[b * n + j]
                 for j in range(nz):
                     f[w + ozs + j] = f[w + oz + j] + c * f[w + ozd + (s - 1) * nz + j]
                 gi = 2 * k + (2 if s == 3 else 1)
@@ -301,11 +300,11 @@ if _HAVE_NUMBA:
                     _control(ci, f, w, par, gi, w + oqm, w + ozs, w + otx, ozd_s,
                              w + oe, w + otf, w + ote, w + oth)
                 else:
-                    _control(ci, f, w, par, gi, w + oqs, w + ozs, w + otc, ozd_s,
+                    _control(ci, f, w, par, gi, pqs, w + ozs, w + otc, ozd_s,
                              w + oe, w + otf, w + ote, w + oth)
                     for j in range(n):
                         t = f[w + otc + j]
-                        f[w + ota + j] = min(max(t, -f[lim + j]), f[lim + j])
+                        f[pta + j] = min(max(t, -f[lim + j]), f[lim + j])
                     # keep τ_cmd of the step start for the log: recomputed at the next s = 0
             live += 1
         return live
@@ -351,7 +350,7 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
     wl = 5 * n + nz
     wm = raw.stream.shape[1]
     sizes = [4, ref_table.size, par.size, nb * ww, chunk * nb * n, rows_n * nb * wl, rows_n * nb,
-             nb * wm]
+             nb * wm, 3 * nb * n]
     offs = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     f = np.zeros(int(offs[-1]))
     f[0:4] = [plan.h, plan.error_bound, plan.qstep, SETTLE_TOLERANCE_RAD]
@@ -362,6 +361,7 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
     LOG = f[offs[5]:offs[6]].reshape(rows_n, nb, wl)
     LOGK = f[offs[6]:offs[7]].reshape(rows_n, nb)
     MET = f[offs[7]:offs[8]].reshape(nb, wm)
+    PL = f[offs[8]:offs[9]].reshape(3, nb, n)
     LOG[:] = np.nan
     LOGK[:] = -1
     MET[:] = raw.stream
@@ -377,16 +377,14 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
     ci[[O_REF, WR, O_PAR, WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM]] = [
         offs[1], ref_table.shape[1], offs[2], par.shape[1], offs[3], ww, offs[4], offs[5], wl,
         offs[6], rows_n, offs[7], wm]
-    ci[KEEP_LOG], ci[STREAMING] = int(keep_log), int(streaming)
+    ci[KEEP_LOG], ci[STREAMING], ci[O_PL] = int(keep_log), int(streaming), offs[8]
 
     noise = None
     if m and plan.noise_std > 0:
         noise = MeasurementNoise(SensorModel(sample_rate_hz=1.0, noise_std_rad=plan.noise_std),
                                  n, seeds=seeds, block=chunk)
 
-    qs = W[:, wofs["qs"]:wofs["qs"] + n]
-    vs = W[:, wofs["vs"]:wofs["vs"] + n]
-    ta = W[:, wofs["ta"]:wofs["ta"] + n]
+    qs, vs, ta = PL[0], PL[1], PL[2]
     if nb == 1:
         model, data, aba, world = robot.model, robot.data, pin.aba, pin.Convention.WORLD
         q1, v1, t1 = qs[0], vs[0], ta[0]

@@ -1,0 +1,305 @@
+"""Tests of the simulation core: regression figures, backends, sampled data, oracle path."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from oft_control import (AdaptiveOFT, ConfigError, Controller, FixedModelOFT, OracleController,
+                         ReferenceSample, SimulationOptions, TwoLinkRegressor, load_robot,
+                         paper_trajectory, simulate, two_link_preset)
+from oft_control.kernels import available as numba_available
+from oft_control.scenarios import RunSpec, build_run
+from oft_control.sensing import SensorModel
+
+needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed")
+
+
+@pytest.fixture(scope="module")
+def arm():
+    robot = load_robot("two_link")
+    reg = TwoLinkRegressor()
+    return robot, reg, paper_trajectory("T1"), reg.true_parameters(robot)
+
+
+def adaptive(arm, scale=0.8, **gain_factors):
+    robot, reg, traj, theta = arm
+    gains = two_link_preset("recommended")
+    if gain_factors:
+        gains = gains.scaled(**gain_factors)
+    return AdaptiveOFT(reg, traj, gains, scale * theta)
+
+
+# --- regression: the figures of the original implementation (per-step numpy RK4) ------------
+
+@needs_numba
+def test_default_run_reproduces_the_reference_figures():
+    """Default run (recommended, θ̂(0) = 0.8 θ, T1, 20 s, 1 ms): the figures of the original
+    simulator — final error 4.197189947595e-4 rad, settling 2.839 s, peak applied torque
+    (85.28081226323, 9.375882607083) N·m, never clipped — to 1e-9."""
+    built = build_run(RunSpec())
+    r = simulate(built.robot, built.controller, replace(built.options, backend="numba"),
+                 built.regressor)
+    m = r.metrics()
+    assert r.config["simulation"]["backend"] == "numba"
+    assert m["status"] == "ok"
+    assert m["final_error_rad"] == pytest.approx(4.197189947595e-4, abs=1e-9)
+    assert m["settling_time_s"] == pytest.approx(2.839, abs=1e-9)
+    assert m["peak_torque_applied_Nm"] == pytest.approx([85.28081226323, 9.375882607083], abs=1e-9)
+    assert m["saturated_fraction"] == 0.0
+    # the end state of the original run (q, v at t = 20 s)
+    assert r.q[-1] == pytest.approx([1.24240031, 0.42584855], abs=1e-8)
+    assert r.v[-1] == pytest.approx([-0.35043926, 0.17485171], abs=1e-8)
+
+
+@needs_numba
+@pytest.mark.parametrize("kind", ["adaptive", "fixed"])
+def test_numba_and_numpy_backends_agree(arm, kind):
+    """The compiled kernel and the controllers' own evaluate give the same 3 s run to 1e-11
+    (only the order of the small matrix-vector sums differs), from a 0.1 rad offset."""
+    robot, reg, traj, theta = arm
+    c = (adaptive(arm, 0.0) if kind == "adaptive" else
+         FixedModelOFT(reg, traj, two_link_preset("recommended"), 0.9 * theta))
+    opts = SimulationOptions(duration=3.0, q0_offset=(0.1, -0.05))
+    a = simulate(robot, c, replace(opts, backend="numba"))
+    b = simulate(robot, c, replace(opts, backend="numpy"))
+    assert (a.config["simulation"]["backend"], b.config["simulation"]["backend"]) == ("numba", "numpy")
+    for name in ("q", "v", "controller_state", "tau_cmd", "tau_applied", "theta_hat"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-11)
+
+
+def test_numpy_backend_matches_rk4_written_out(arm):
+    """One RK4 step of the numpy backend equals the textbook formula evaluated by hand with
+    pin.aba and the controller's evaluate (to 1e-15)."""
+    import pinocchio as pin
+    robot, reg, traj, theta = arm
+    c = adaptive(arm)
+    h = 1e-3
+    r = simulate(robot, c, SimulationOptions(duration=h, dt=h, q0_offset=(0.05, 0.02),
+                                             backend="numpy"))
+    ref = c.reference(np.array([0.0, h / 2, h]))
+    rows = [ref.row(i) for i in range(3)]
+    lim = robot.effort_limit
+
+    def f(i, q, v, z):
+        tau, zd = c.evaluate(rows[i], q, z)
+        a = pin.aba(robot.model, robot.data, q, v, np.clip(tau, -lim, lim), pin.Convention.WORLD)
+        return v, a, zd
+    q = ref.q[0] + np.array([0.05, 0.02])
+    v = np.zeros(2)
+    z = c.initial_state(rows[0], q)
+    k1 = f(0, q, v, z)
+    k2 = f(1, q + h / 2 * k1[0], v + h / 2 * k1[1], z + h / 2 * k1[2])
+    k3 = f(1, q + h / 2 * k2[0], v + h / 2 * k2[1], z + h / 2 * k2[2])
+    k4 = f(2, q + h * k3[0], v + h * k3[1], z + h * k3[2])
+    expected = [x + h / 6 * (a + 2 * b + 2 * cc + d) for x, a, b, cc, d in
+                zip((q, v, z), k1, k2, k3, k4)]
+    np.testing.assert_allclose(r.q[-1], expected[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(r.v[-1], expected[1], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(r.controller_state[-1], expected[2], rtol=0, atol=1e-15)
+
+
+# --- logging --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_decimated_log_is_the_full_log_subsampled(arm, backend):
+    """log_every = 7 keeps steps 0, 7, 14, … and the last one; the values equal the full-rate
+    run's at those steps exactly (1 s run, 1000 steps → 144 rows)."""
+    if backend == "numba" and not numba_available():
+        pytest.skip("numba is not installed")
+    robot = arm[0]
+    c = adaptive(arm)
+    full = simulate(robot, c, SimulationOptions(duration=1.0, backend=backend))
+    dec = simulate(robot, c, SimulationOptions(duration=1.0, log_every=7, backend=backend))
+    keep = np.r_[np.arange(0, 1001, 7), 1000]
+    assert len(dec.t) == len(keep) == 144
+    np.testing.assert_array_equal(dec.t, full.t[keep])
+    for name in ("q", "v", "controller_state", "tau_cmd", "theta_hat"):
+        np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[keep])
+
+
+def test_divergence_stops_the_run_with_a_message(arm):
+    """With τ_max = (1, 1) N·m the arm falls under gravity (g(q_d(0)) ≈ (61, 12) N·m); with an
+    error bound of 0.5 rad both backends stop at the same step, log NaN torque in the last
+    row and say why."""
+    robot = arm[0].with_effort_limit([1.0, 1.0])
+    stops = []
+    for backend in (["numba"] if numba_available() else []) + ["numpy"]:
+        r = simulate(robot, adaptive(arm), SimulationOptions(duration=2.0, error_bound=0.5,
+                                                             backend=backend))
+        assert r.status == "diverged" and "exceeds the bound" in r.message
+        assert np.isnan(r.tau_cmd[-1]).all() and np.isfinite(r.q[-1]).all()
+        assert np.abs(r.q_desired[-1] - r.q[-1]).max() > 0.5
+        assert np.abs(r.q_desired[-2] - r.q[-2]).max() <= 0.5
+        stops.append(r.t[-1])
+    assert 0.0 < stops[0] < 2.0 and len(set(stops)) == 1
+
+
+# --- options --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"log_every": 0}, "log_every"),
+    ({"backend": "fortran"}, "backend"),
+    ({"duration": 1.0, "dt": 3e-4}, "whole number of steps"),
+    ({"q0_offset": (0.1,)}, "q0_offset"),
+    ({"sensor": "1kHz"}, "SensorModel"),
+])
+def test_bad_options_are_rejected_by_name(kwargs, words):
+    with pytest.raises(ConfigError, match=words):
+        SimulationOptions(**kwargs).validated(2)
+
+
+def test_effective_step_divides_the_sample_period():
+    """300 Hz with dt = 1 ms: T_s = 3.333 ms is cut into m = 4 steps of 0.8333 ms; 1 kHz with
+    dt = 1 ms keeps the step (m = 1); 250 Hz with dt = 1 ms gives m = 4 exactly."""
+    o = SimulationOptions(duration=1.0, sensor=SensorModel(sample_rate_hz=300.0))
+    assert o.steps_per_sample == 4 and o.effective_dt == pytest.approx(1 / 1200, rel=1e-15)
+    assert o.validated(2).num_steps == 1200
+    assert SimulationOptions(sensor=SensorModel(sample_rate_hz=1000.0)).steps_per_sample == 1
+    assert SimulationOptions(sensor=SensorModel(sample_rate_hz=250.0)).steps_per_sample == 4
+
+
+def test_numba_backend_refuses_a_controller_it_does_not_implement(arm):
+    with pytest.raises(ConfigError, match="backend 'numba'"):
+        simulate(arm[0], VelocityPD(arm[2]), SimulationOptions(duration=0.01, backend="numba"))
+
+
+# --- sampled data ---------------------------------------------------------------------------
+
+class Recorder(Controller):
+    """τ = g-free PD on the measurement; ż = q_meas (so z integrates the held measurement).
+
+    Records every (grid index, q_meas) it is evaluated with.
+    """
+
+    name = "recorder"
+
+    def __init__(self, trajectory, kp=(400.0, 40.0)):
+        self.trajectory = trajectory
+        self.kp = np.asarray(kp)
+        self.calls: list[np.ndarray] = []
+
+    @property
+    def state_size(self):
+        return 2
+
+    def initial_state(self, ref0, q_meas0):
+        return np.zeros(2)
+
+    def evaluate(self, ref, q_meas, z):
+        self.calls.append(np.array(q_meas, copy=True))
+        return self.kp * (ref.q - q_meas), np.array(q_meas, copy=True)
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_sampled_measurement_is_quantized_noisy_delayed_and_held(arm, delay):
+    """1 kHz, dt = 0.25 ms (m = 4), 4096 counts/rev, noise 1e-3 rad (seed 7), delay d:
+    τ is constant over each sample period and changes only at sample instants; the controller
+    is evaluated at every RK4 stage with y_{j−d} = Q(q(t_{j−d})) + n_{j−d}, where
+    n = 1e-3·default_rng(7).standard_normal; and z(t_{j+1}) − z(t_j) = T_s·y_{j−d} (RK4 is exact
+    for a constant derivative)."""
+    robot = arm[0]
+    sensor = SensorModel(sample_rate_hz=1000.0, encoder_counts_per_rev=4096, noise_std_rad=1e-3,
+                         delay_samples=delay, seed=7)
+    c = Recorder(arm[2])
+    r = simulate(robot, c, SimulationOptions(duration=0.05, dt=2.5e-4, sensor=sensor))
+    m, n_samples = 4, 50
+    step = 2 * np.pi / 4096
+    q_at_samples = r.q[::m]                               # true q at t_j, j = 0…50
+    noise = 1e-3 * np.random.default_rng(7).standard_normal((n_samples + 1, 2))
+    y = np.round(q_at_samples / step) * step + noise
+    used = np.array([y[max(j - delay, 0)] for j in range(n_samples + 1)])
+    calls = np.array(c.calls)                             # 4 evaluations per step, 1 at the end
+    assert calls.shape == (4 * 200 + 1, 2)
+    per_sample = calls[:-1].reshape(n_samples, 4 * m, 2)  # 16 evaluations per sample period
+    np.testing.assert_allclose(per_sample, np.broadcast_to(used[:-1, None], per_sample.shape),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(calls[-1], used[-1], rtol=0, atol=1e-15)
+    tau = r.tau_cmd[:-1].reshape(n_samples, m, 2)
+    assert np.all(tau == tau[:, :1])                      # zero-order hold
+    assert not np.all(tau[1:, 0] == tau[:-1, 0])          # … which does change at samples
+    np.testing.assert_allclose(np.diff(r.controller_state[::m], axis=0), 1e-3 * used[:-1],
+                               rtol=1e-12, atol=1e-16)
+
+
+@needs_numba
+def test_sampled_backends_agree(arm):
+    """Sampled mode (500 Hz, dt = 1 ms → m = 2, 2^16 counts, noise 2e-4 rad, delay 1): the
+    compiled kernel and the numpy backend give the same 2 s run (to 1e-10 rad)."""
+    robot = arm[0]
+    sensor = SensorModel(sample_rate_hz=500.0, encoder_counts_per_rev=2 ** 16,
+                         noise_std_rad=2e-4, delay_samples=1, seed=3)
+    opts = SimulationOptions(duration=2.0, q0_offset=(0.05, 0.0), sensor=sensor)
+    a = simulate(robot, adaptive(arm), replace(opts, backend="numba"))
+    b = simulate(robot, adaptive(arm), replace(opts, backend="numpy"))
+    for name in ("q", "v", "controller_state", "tau_cmd", "theta_hat"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-10)
+    assert a.config["simulation"]["sensor"]["sample_rate_hz"] == 500.0
+
+
+@needs_numba
+def test_sampling_at_1khz_costs_little_tracking(arm):
+    """The recommended gains under a 1 kHz ZOH and a 16-bit encoder still settle: 6 s run,
+    max error over the last 2 s below 2e-3 rad (continuous time: ≈ 6e-4 at 6 s)."""
+    sensor = SensorModel(sample_rate_hz=1000.0, encoder_counts_per_rev=2 ** 16)
+    r = simulate(arm[0], adaptive(arm), SimulationOptions(duration=6.0, sensor=sensor))
+    assert r.status == "ok" and r.metrics()["final_error_rad"] < 2e-3
+
+
+# --- oracle controllers ----------------------------------------------------------------------
+
+class VelocityPD(OracleController):
+    """A tiny oracle: τ = K_p q̃ + K_d (q̇_d − v) with the true v; records the v it is given."""
+
+    name = "velocity_pd_oracle"
+
+    def __init__(self, trajectory, kp=(2000.0, 200.0), kd=(300.0, 30.0)):
+        self.trajectory = trajectory
+        self.kp, self.kd = np.asarray(kp), np.asarray(kd)
+        self.seen_v: list[np.ndarray] = []
+
+    @property
+    def state_size(self):
+        return 0
+
+    def initial_state(self, ref0, q_meas0):
+        return np.zeros(0)
+
+    def evaluate_with_velocity(self, ref, q_meas, v, z):
+        self.seen_v.append(np.array(v, copy=True))
+        return self.kp * (ref.q - q_meas) + self.kd * (ref.qd - v), np.zeros(0)
+
+
+def test_oracle_controller_gets_the_true_velocity(arm):
+    """simulate() runs an OracleController through evaluate_with_velocity: at every step start
+    the v it receives is the plant's logged v exactly (0.2 s run, continuous time)."""
+    c = VelocityPD(arm[2])
+    r = simulate(arm[0], c, SimulationOptions(duration=0.2))
+    seen = np.array(c.seen_v)
+    assert seen.shape == (4 * 200 + 1, 2)
+    np.testing.assert_array_equal(seen[0:-1:4], r.v[:-1])
+    np.testing.assert_array_equal(seen[-1], r.v[-1])
+    assert np.abs(r.v).max() > 0.01                       # the arm moved: a real check
+    assert r.config["simulation"]["backend"] == "numpy"
+
+
+def test_oracle_in_sampled_mode_gets_the_held_true_velocity(arm):
+    """Sampled at 500 Hz (m = 2 steps of 1 ms), the oracle's v is the true v at the sample
+    instant, held for the 8 evaluations of the period."""
+    c = VelocityPD(arm[2])
+    r = simulate(arm[0], c, SimulationOptions(duration=0.1, sensor=SensorModel(sample_rate_hz=500.0)))
+    seen = np.array(c.seen_v[:-1]).reshape(50, 8, 2)
+    np.testing.assert_array_equal(seen, np.broadcast_to(r.v[:-1:2, None], seen.shape))
+
+
+def test_output_feedback_controller_is_never_given_the_velocity(arm):
+    """A plain Controller is called as evaluate(ref, q_meas, z): three arguments, no v."""
+    class Strict(Recorder):
+        def evaluate(self, ref, q_meas, z, *extra):
+            assert not extra
+            assert isinstance(ref, ReferenceSample)
+            return super().evaluate(ref, q_meas, z)
+    r = simulate(arm[0], Strict(arm[2]), SimulationOptions(duration=0.01))
+    assert r.status == "ok"
