@@ -3,6 +3,12 @@
 Flat public API; see README.md. Units: rad, rad/s, N·m, s.
 """
 
+import os as _os
+
+# Batched ABA (pin.abaInParallel) runs OpenMP threads between Python calls: let them sleep
+# instead of spinning (set before pinocchio loads libgomp; a user's own setting wins).
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from .controllers import (AdaptiveOFT, Controller, FixedModelOFT, OFTGains, OracleController,
                           ReferenceSample, two_link_preset)
 from .errors import (ConfigError, InfeasibleTrajectoryError, OftError, ResultError,

@@ -12,8 +12,8 @@ last), while full-rate summary metrics are accumulated while the loop runs (`Bat
 so a 1000-run batch never holds 1000 full-rate trajectories.
 
 Batched ABA uses OpenMP threads; while the main thread runs Python between two calls the
-workers should sleep rather than spin, so export ``OMP_WAIT_POLICY=PASSIVE`` before Python
-starts (``oft bench`` and ``scripts/bench.py`` do this for themselves).
+workers should sleep rather than spin: ``import oft_control`` sets ``OMP_WAIT_POLICY=PASSIVE``
+unless it is set already (it only works if pinocchio was not imported before oft_control).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from .controllers.base import Controller
 from .controllers.gains import OFTGains
 from .errors import ConfigError
 from .regressor import Regressor
-from .results import SETTLE_TOLERANCE_RAD, SimResult
+from .results import SimResult
 from .robot import Robot
 from .sensing import MeasurementNoise
 from .simulation import (Plan, RawRun, SimulationOptions, build_result, check_compatible,
@@ -210,7 +210,8 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
         controllers: one controller per member (same type, trajectory and regressor).
         options: one `SimulationOptions` for all, or one per member (differing only in
             q0_offset, v0 and sensor.seed).
-        threads: OpenMP threads of ``abaInParallel`` (default: the number of CPUs).
+        threads: OpenMP threads of ``abaInParallel`` (default: the number of CPUs for 256
+            members or more, else 1 — below that the threads cost more than they save).
         keep_log: keep the (decimated, `log_every`) trajectories; False keeps only the first
             and the last step of each member (metrics are full-rate either way).
         regressor: expresses the plant's θ for the results (default: the controllers').
@@ -223,7 +224,9 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
     for c in controllers:
         check_compatible(robot, c)
     _check_shared_reference(controllers)
-    threads = int(threads or os.cpu_count() or 1)
+    if threads is None:
+        threads = (os.cpu_count() or 1) if len(controllers) >= 256 else 1
+    threads = int(threads)
     if threads < 1:
         raise ConfigError(f"threads = {threads} must be ≥ 1")
     if not keep_log:
@@ -252,15 +255,15 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
                  else None)
         rows = reference_rows(plan.ref)
         if stacked is not None:
-            ctrl = controller_function(stacked, rows, batched=True)
+            ctrl = controller_function(stacked, rows)
         else:
             member_rows = reference_rows(plan_ref_member)
-            funcs = [controller_function(c, member_rows, batched=False) for c in controllers]
+            funcs = [controller_function(c, member_rows) for c in controllers]
 
             def ctrl(i, qm, vm, zz):
-                outs = [f(i, qm[b:b + 1], vm[b:b + 1], zz[b:b + 1]) for b, f in enumerate(funcs)]
-                return (np.concatenate([o[0] for o in outs]),
-                        np.concatenate([o[1] for o in outs]))
+                outs = [f(i, qm[b], vm[b], zz[b]) for b, f in enumerate(funcs)]
+                return (np.stack([o[0] for o in outs]),
+                        np.stack([np.asarray(o[1], float) for o in outs]))
         raw = integrate_numpy(plan, ctrl, parallel_plant(robot, nb, threads), q, v, z, noise,
                               raw, streaming=True)
     metrics = [_member_metrics(member_plan, raw, b, controllers[b], robot, regressor)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -122,12 +123,63 @@ def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
+def add_bench_parser(sub) -> None:
+    """``oft bench``: the speed benchmark of issue 6 (prints a Markdown table)."""
+    p = sub.add_parser("bench", help="speed benchmark: single runs, batches, solve_ivp ratio",
+                       description="Time 20 s runs of the adaptive OFT on two_link, ur5 and "
+                                   "panda, a batch of two-link runs, and a solve_ivp reference.")
+    p.add_argument("--robots", default="two_link,ur5,panda",
+                   help="comma-separated robots (default two_link,ur5,panda)")
+    p.add_argument("--duration", type=positive_float, default=20.0, metavar="S",
+                   help="simulated time of a single run, s (default 20)")
+    p.add_argument("--reps", type=int, default=3, help="repetitions, median reported (default 3)")
+    p.add_argument("--batch-size", type=int, default=1000, metavar="B",
+                   help="runs in the batch (default 1000; 0 skips the batch)")
+    p.add_argument("--batch-duration", type=positive_float, default=20.0, metavar="S",
+                   help="simulated time of each batch run, s (default 20)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="abaInParallel threads (default: all CPUs)")
+    p.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
+    p.add_argument("--quick", action="store_true",
+                   help="small settings: 1 rep, batch of 100 × 5 s")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE",
+                   help="also write every figure as JSON")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    """Run ``oft bench``."""
+    from .bench import ROBOTS, run_bench, save_json
+    from .errors import ConfigError
+    robots = [r for r in args.robots.split(",") if r]
+    unknown = sorted(set(robots) - set(ROBOTS))
+    if unknown:
+        raise ConfigError(f"unknown bench robot(s) {unknown}; valid: {list(ROBOTS)}")
+    if args.reps < 1 or args.batch_size < 0 or (args.threads is not None and args.threads < 1):
+        raise ConfigError(f"--reps {args.reps} must be ≥ 1, --batch-size {args.batch_size} ≥ 0, "
+                          f"--threads {args.threads} ≥ 1")
+    reps, size, bdur = args.reps, args.batch_size, args.batch_duration
+    if args.quick:
+        reps, size, bdur = 1, min(size, 100), min(bdur, 5.0)
+    if os.environ.get("OMP_WAIT_POLICY", "").upper() != "PASSIVE":
+        print("note: OMP_WAIT_POLICY is not PASSIVE: batched ABA threads may spin "
+              "(export OMP_WAIT_POLICY=PASSIVE before starting Python)", file=sys.stderr)
+    figures = run_bench(robots, duration=args.duration, reps=reps, batch_size=size,
+                        batch_duration=bdur, threads=args.threads, ivp=not args.no_ivp,
+                        log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    print(figures["report"])
+    if args.json:
+        save_json(figures, args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``oft`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="oft", description=__doc__)
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     sub = parser.add_subparsers(dest="command", required=True)
     add_run_parser(sub)
+    add_bench_parser(sub)
     return parser
 
 

@@ -264,51 +264,51 @@ def new_raw(plan: Plan, B: int, keep_log: bool = True) -> RawRun:
 
 def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | None,
                     raw: RawRun, keep_log: bool = True, streaming: bool = False) -> RawRun:
-    """RK4 loop for B members with any controller.
+    """RK4 loop with any controller, for one member ((n,) arrays) or a batch ((B, n) arrays).
 
     Args:
-        ctrl: ``ctrl(i, q_meas, v_meas, z) -> (τ, ż)`` on (B, ·) arrays at grid index i
-            (v_meas is only passed on to oracle controllers).
-        plant: ``plant(q, v, τ_applied) -> a`` on (B, n) arrays (ABA).
+        ctrl: ``ctrl(i, q_meas, v_meas, z) -> (τ, ż)`` at grid index i, on arrays shaped like
+            q (v_meas is only passed on to oracle controllers).
+        plant: ``plant(q, v, τ_applied) -> a`` (ABA), on arrays shaped like q.
         noise: measurement noise (sampled-data mode), or None.
+        streaming: accumulate the full-rate metrics of `raw.stream` (batches).
+    A single run stops at divergence; in a batch a diverged member is frozen (its state is
+    put back to its last finite value every step, never logged again) and the others go on.
     """
     h, steps, m, limit = plan.h, plan.steps, plan.per_sample, plan.limit
     qd = plan.ref.q
-    B = q.shape[0]
+    single = q.ndim == 1
+    B = 1 if single else q.shape[0]
     alive = np.ones(B, bool)
-    hist_q = np.empty((plan.delay + 1, B, q.shape[1]))
+    hist_q = np.empty((plan.delay + 1,) + q.shape)
     hist_v = np.empty_like(hist_q)
     qm = vm = tau_a = tc = None
     k_final, k_after5 = plan.final_window_start, plan.after5_start
     n = plan.n
-
-    def update_stream(stream, a, k, q_err, tc, tau_a):
-        err = np.max(np.abs(q_err), axis=1)
-        stream[a & (err >= SETTLE_TOLERANCE_RAD), 0] = k
-        stream[a, 1] += np.sum(q_err ** 2, axis=1)[a]
-        if k >= k_final:
-            stream[a, 2] = np.maximum(stream[a, 2], err[a])
-        if k >= k_after5:
-            stream[a, 3] = np.maximum(stream[a, 3], err[a])
-        stream[a, 4] += np.any(np.abs(tc) > limit, axis=1)[a]
-        stream[a, 5] += 1
-        stream[a, 6:6 + n] = np.maximum(stream[a, 6:6 + n], np.abs(tc)[a])
-        stream[a, 6 + n:] = np.maximum(stream[a, 6 + n:], np.abs(tau_a)[a])
-
-    start = time.perf_counter()
+    frozen: dict[int, np.ndarray] = {}          # member → its streaming metrics at divergence
+    stream = raw.stream
+    bound = plan.error_bound
 
     def measure(j, q, v):
         y = quantize(q, plan.qstep)
         if noise is not None and plan.noise_std > 0:
-            y = y + noise.sample(j)
+            sample = noise.sample(j)
+            y = y + (sample[0] if single else sample)
         slot = j % (plan.delay + 1)
         hist_q[slot], hist_v[slot] = y, v
         use = (j - plan.delay) % (plan.delay + 1) if j >= plan.delay else 0
         return hist_q[use].copy(), hist_v[use].copy()
 
-    def record(k, rows_mask, q, v, z, tc, tau_a, qm):
-        r = raw.rows[rows_mask]
-        members = np.flatnonzero(rows_mask)
+    def record(k, members, q, v, z, tc, tau_a, qm):
+        """Log row of step k for `members` (all live members share their row count)."""
+        if single:
+            r = raw.rows[0]
+            raw.q[r, 0], raw.v[r, 0], raw.z[r, 0] = q, v, z
+            raw.tau_cmd[r, 0], raw.tau_applied[r, 0], raw.q_meas[r, 0] = tc, tau_a, qm
+            raw.log_step[r, 0] = k
+            raw.rows[0] += 1
+            return
+        r = raw.rows[members]
         raw.q[r, members], raw.v[r, members], raw.z[r, members] = q[members], v[members], z[members]
         raw.tau_cmd[r, members] = tc[members]
         raw.tau_applied[r, members] = tau_a[members]
@@ -316,6 +316,20 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
         raw.log_step[r, members] = k
         raw.rows[members] += 1
 
+    def update_stream(k, q_err, tc, tau_a):
+        err = np.max(np.abs(q_err), axis=1)
+        stream[err >= SETTLE_TOLERANCE_RAD, 0] = k
+        stream[:, 1] += np.sum(q_err * q_err, axis=1)
+        if k >= k_final:
+            np.maximum(stream[:, 2], err, out=stream[:, 2])
+        if k >= k_after5:
+            np.maximum(stream[:, 3], err, out=stream[:, 3])
+        stream[:, 4] += np.any(np.abs(tc) > limit, axis=1)
+        stream[:, 5] += 1
+        np.maximum(stream[:, 6:6 + n], np.abs(tc), out=stream[:, 6:6 + n])
+        np.maximum(stream[:, 6 + n:], np.abs(tau_a), out=stream[:, 6 + n:])
+
+    start = time.perf_counter()
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
             i = 2 * k
@@ -331,7 +345,7 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
                 tc, zd1 = ctrl(i, q, v, z)
                 tau_a = np.minimum(np.maximum(tc, -limit), limit)
             if streaming:
-                update_stream(raw.stream, alive, k, qd[i] - q, tc, tau_a)
+                update_stream(k, qd[i] - q, tc, tau_a)
             if keep_log and (k % plan.log_every == 0 or k == steps):
                 record(k, alive, q, v, z, tc, tau_a, qm)
             if k == steps:
@@ -362,50 +376,51 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
             q_new = q + (h / 6) * (v1 + 2 * v2 + 2 * v3 + v4)
             v_new = v + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
             z_new = z + (h / 6) * (zd1 + 2 * zd2 + 2 * zd3 + zd4)
-            err = np.max(np.abs(qd[i + 2] - q_new), axis=1)
-            ok = (err <= plan.error_bound) & np.isfinite(v_new).all(axis=1) \
-                & np.isfinite(z_new).all(axis=1)
-            bad = alive & ~ok
-            if bad.any():
-                raw.status[bad] = 1
-                raw.last_step[bad] = k + 1
-                if keep_log:
-                    blank = np.full_like(q_new, np.nan)
-                    record(k + 1, bad, q_new, v_new, z_new, blank, blank, qm if m else q_new)
-                alive = alive & ok
-                if not alive.any():
+            if single:
+                err = np.max(np.abs(qd[i + 2] - q_new))
+                if not (err <= bound and np.isfinite(v_new).all() and np.isfinite(z_new).all()):
+                    raw.status[0], raw.last_step[0] = 1, k + 1
+                    if keep_log:
+                        blank = np.full(n, np.nan)
+                        record(k + 1, None, q_new, v_new, z_new, blank, blank, qm if m else q_new)
                     break
-            if not alive.all():
-                # dead members restart each step from their last finite state (never logged)
-                q_new[~alive], v_new[~alive], z_new[~alive] = q[~alive], v[~alive], z[~alive]
+            else:
+                err = np.max(np.abs(qd[i + 2] - q_new), axis=1)
+                ok = (err <= bound) & np.isfinite(v_new).all(axis=1) \
+                    & np.isfinite(z_new).all(axis=1)
+                bad = alive & ~ok
+                if bad.any():
+                    raw.status[bad] = 1
+                    raw.last_step[bad] = k + 1
+                    for b in np.flatnonzero(bad):
+                        frozen[int(b)] = stream[b].copy()
+                    if keep_log:
+                        blank = np.full_like(q_new, np.nan)
+                        record(k + 1, bad, q_new, v_new, z_new, blank, blank, qm if m else q_new)
+                    alive = alive & ok
+                    if not alive.any():
+                        break
+                if not alive.all():
+                    dead = ~alive
+                    q_new[dead], v_new[dead], z_new[dead] = q[dead], v[dead], z[dead]
             q, v, z = q_new, v_new, z_new
+    for b, values in frozen.items():
+        stream[b] = values
     raw.wall_time_s = time.perf_counter() - start
     raw.backend = "numpy"
     return raw
 
 
-def controller_function(controller: Controller, rows: list[ReferenceSample], batched: bool):
-    """``ctrl(i, q_meas, v_meas, z)`` on (B, ·) arrays for the numpy backend.
+def controller_function(controller: Controller, rows: list[ReferenceSample]):
+    """``ctrl(i, q_meas, v_meas, z)`` for the numpy backend.
 
     An `OracleController` gets the true (held) velocity through `evaluate_with_velocity`;
-    every other controller only `evaluate(ref, q_meas, z)`. With `batched` False the
-    controller is called on the single member's (n,) arrays.
+    every other controller only `evaluate(ref, q_meas, z)`.
     """
     if isinstance(controller, OracleController):
-        if batched:
-            return lambda i, q, v, z: controller.evaluate_with_velocity(rows[i], q, v, z)
-
-        def oracle_single(i, q, v, z):
-            tau, zd = controller.evaluate_with_velocity(rows[i], q[0], v[0], z[0])
-            return tau[None], np.asarray(zd)[None]
-        return oracle_single
-    if batched:
-        return lambda i, q, v, z: controller.evaluate(rows[i], q, z)
-
-    def single(i, q, v, z):
-        tau, zd = controller.evaluate(rows[i], q[0], z[0])
-        return tau[None], np.asarray(zd)[None]
-    return single
+        return lambda i, q, v, z: controller.evaluate_with_velocity(rows[i], q, v, z)
+    evaluate = controller.evaluate
+    return lambda i, q, v, z: evaluate(rows[i], q, z)
 
 
 def reference_rows(ref: ReferenceSample) -> list[ReferenceSample]:
@@ -416,12 +431,9 @@ def reference_rows(ref: ReferenceSample) -> list[ReferenceSample]:
 
 
 def single_plant(robot: Robot):
-    """``plant(q, v, τ) -> a`` for one member ((1, n) arrays) through ``pin.aba`` (WORLD)."""
+    """``plant(q, v, τ) -> a`` for one member ((n,) arrays) through ``pin.aba`` (WORLD)."""
     model, data, aba, world = robot.model, robot.data, pin.aba, pin.Convention.WORLD
-
-    def plant(q, v, tau):
-        return aba(model, data, q[0], v[0], tau[0], world)[None]
-    return plant
+    return lambda q, v, tau: aba(model, data, q, v, tau, world)
 
 
 # --- backend choice ---------------------------------------------------------------------------
@@ -473,8 +485,8 @@ def simulate(robot: Robot, controller: Controller, options: SimulationOptions | 
         raw = kernels.integrate(plan, [controller], robot, q, v, z, [options.sensor.seed], raw)
     else:
         noise = MeasurementNoise(options.sensor, plan.n) if plan.per_sample else None
-        ctrl = controller_function(controller, reference_rows(plan.ref), batched=False)
-        raw = integrate_numpy(plan, ctrl, single_plant(robot), q, v, z, noise, raw)
+        ctrl = controller_function(controller, reference_rows(plan.ref))
+        raw = integrate_numpy(plan, ctrl, single_plant(robot), q[0], v[0], z[0], noise, raw)
     return build_result(plan, raw, 0, robot, controller, options, regressor, config)
 
 

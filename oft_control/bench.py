@@ -1,0 +1,325 @@
+"""The speed benchmark behind ``oft bench`` and ``scripts/bench.py`` (issue 6).
+
+For `two_link`, `ur5` and `panda` with the adaptive OFT at a 1 ms RK4 step it measures the
+wall time of a 20 s run (median of several repetitions), the real-time factor, µs per
+controller + plant evaluation and where that time goes; the batched throughput; and the ratio
+against a straightforward ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-7) implementation of the
+same closed loop on the closed-form two-link model, with the error between the two.
+
+Nothing here is imported by the library core; times are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers import AdaptiveOFT, OFTGains, two_link_preset
+from .feasibility import required_torque
+from .regressor import BaseParameterRegressor, Regressor, TwoLinkRegressor
+from .robot import Robot, load_robot
+from .simulation import SimulationOptions, make_plan, simulate
+from .trajectory import MultiSineTrajectory, paper_trajectory
+
+ROBOTS = ("two_link", "ur5", "panda")
+_HOME = {
+    "ur5": [0.0, -1.2, 1.5, -1.9, -1.57, 0.0],
+    "panda": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+}
+
+
+@dataclass
+class Setup:
+    """A robot and an adaptive OFT controller ready to simulate."""
+
+    robot: Robot
+    regressor: Regressor
+    controller: AdaptiveOFT
+    note: str
+
+
+def load_arm(name: str) -> Robot:
+    """two_link from the bundled URDF; ur5/panda via `load_robot`, else example-robot-data
+    (Panda with its fingers locked by ``pin.buildReducedModel``)."""
+    try:
+        return load_robot(name)
+    except Exception:          # noqa: BLE001 - the other branch may not be merged yet
+        pass
+    import example_robot_data as erd
+    model = erd.load(name).model
+    if name == "panda":
+        fingers = [model.getJointId(j) for j in model.names if "finger" in j]
+        model = pin.buildReducedModel(model, fingers, pin.neutral(model))
+    return Robot(model, name, effort_limit=np.array(model.effortLimit, dtype=float))
+
+
+def margin_gains(robot: Robot, trajectory: MultiSineTrajectory, theta: np.ndarray,
+                 duration: float, omega: float = 80.0) -> OFTGains:
+    """Gains sized from each joint's torque margin and capped by inertia (MATH.md §4).
+
+    K_ϑ,i = K_σ,i = 0.3·(τ_i^max − sup|τ_d,i|), capped at M_ii(q_home)·ω²/(B+σ); σ = 10,
+    A = 30, B = 90, Γ_i = 10·max(|θ_i|, 1e-2·max|θ|), ξ = 0.2.
+    """
+    peak = np.abs(required_torque(robot, trajectory, duration, dt=0.01)).max(axis=0)
+    margin = robot.effort_limit - peak
+    if np.any(margin <= 0):
+        raise RuntimeError(f"bench trajectory infeasible on {robot.name}: needs {peak}")
+    sigma, a, b = 10.0, 30.0, 90.0
+    m_diag = np.diag(robot.mass_matrix(trajectory.offset))
+    k = np.minimum(0.3 * margin, m_diag * omega ** 2 / (b + sigma))
+    gamma = 10 * np.maximum(np.abs(theta), 1e-2 * np.abs(theta).max())
+    n = robot.nv
+    return OFTGains(k_damping=k, k_stiffness=k, sigma=sigma, filter_pole=np.full(n, a),
+                    filter_gain=np.full(n, b), adaptation_gain=gamma, xi=0.2)
+
+
+def make_setup(name: str, duration: float = 20.0) -> Setup:
+    """The benchmark's closed loop for one robot (θ̂(0) = 0.8 θ)."""
+    robot = load_arm(name)
+    if name == "two_link":
+        reg = TwoLinkRegressor()
+        theta = reg.true_parameters(robot)
+        c = AdaptiveOFT(reg, paper_trajectory("T1"), two_link_preset("recommended"), 0.8 * theta)
+        return Setup(robot, reg, c, "closed-form 5-parameter regressor, recommended gains, T1")
+    home = np.array(_HOME[name])
+    n = robot.nv
+    k = np.arange(n)
+    traj = MultiSineTrajectory(f"{name}_bench", home, 0.15 * np.ones((n, 1)),
+                               (0.8 + 0.1 * k)[:, None], np.full(n, 2.0))
+    reg = BaseParameterRegressor(robot)
+    theta = reg.true_parameters(robot)
+    gains = margin_gains(robot, traj, theta, duration)
+    c = AdaptiveOFT(reg, traj, gains, 0.8 * theta)
+    return Setup(robot, reg, c, f"base-parameter regressor (p = {reg.num_parameters}), "
+                                f"margin-sized gains, 0.15 rad multisine about home")
+
+
+def _median(xs):
+    return float(statistics.median(xs))
+
+
+def aba_cost_us(robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                calls: int = 20000) -> float:
+    """µs of one ``pin.aba`` call from Python on the given states (cycled)."""
+    model, data, aba, world = robot.model, robot.data, pin.aba, pin.Convention.WORLD
+    idx = np.arange(calls) % len(q)
+    qs, vs, ts = q[idx], v[idx], tau[idx]
+    start = time.perf_counter()
+    for i in range(calls):
+        aba(model, data, qs[i], vs[i], ts[i], world)
+    return (time.perf_counter() - start) / calls * 1e6
+
+
+def numpy_evaluate_cost_us(setup: Setup, calls: int = 4000) -> float:
+    """µs of one numpy ``AdaptiveOFT.evaluate`` (the generic backend's controller call)."""
+    c = setup.controller
+    ref = c.reference(np.linspace(0, 1, 101))
+    rows = [ref.row(i) for i in range(101)]
+    z = c.initial_state(rows[0], ref.q[0])
+    start = time.perf_counter()
+    for i in range(calls):
+        c.evaluate(rows[i % 101], ref.q[i % 101], z)
+    return (time.perf_counter() - start) / calls * 1e6
+
+
+def bench_single(setup: Setup, duration: float, dt: float, reps: int,
+                 numpy_duration: float) -> dict:
+    """Timing of one robot: medians over `reps` runs of `duration` s."""
+    robot, c = setup.robot, setup.controller
+    opts = SimulationOptions(duration=duration, dt=dt, backend="auto")
+    simulate(robot, c, replace(opts, duration=min(duration, 10 * dt)))       # compile / load
+    walls, loops, refs, cpus = [], [], [], []
+    result = None
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = simulate(robot, c, opts)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        loops.append(result.wall_time_s)
+    t0 = time.perf_counter()
+    make_plan(robot, c, opts.validated(robot.nv))
+    refs.append(time.perf_counter() - t0)
+    steps = opts.num_steps
+    evals = 4 * steps
+    aba_us = aba_cost_us(robot, result.q, result.v, result.tau_applied)
+    loop = _median(loops)
+    kernel_us = loop / evals * 1e6 - aba_us
+    t0 = time.perf_counter()
+    npres = simulate(robot, c, SimulationOptions(duration=numpy_duration, dt=dt, backend="numpy"))
+    numpy_wall = (time.perf_counter() - t0) * duration / numpy_duration
+    m = result.metrics()
+    return {
+        "robot": robot.name, "n": robot.nv, "p": c.regressor.num_parameters,
+        "backend": result.config["simulation"]["backend"], "setup": setup.note,
+        "duration_s": duration, "dt_s": dt, "reps": reps,
+        "wall_s": _median(walls), "cpu_s": _median(cpus), "loop_s": loop,
+        "reference_s": _median(refs),
+        "rtf": duration / _median(walls), "rtf_loop": duration / loop,
+        "us_per_eval": loop / evals * 1e6, "aba_us": aba_us,
+        "aba_share": aba_us * evals / 1e6 / loop, "kernel_us": kernel_us,
+        "numpy_evaluate_us": numpy_evaluate_cost_us(setup),
+        "numpy_backend_wall_s": numpy_wall, "numpy_backend_loop_us_per_eval":
+            npres.wall_time_s / (4 * round(numpy_duration / dt)) * 1e6,
+        "final_error_rad": m["final_error_rad"], "status": m["status"],
+        "saturated_fraction": m["saturated_fraction"],
+    }
+
+
+def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3) -> dict:
+    """Throughput of `size` two-link runs (θ̂(0), q0 offset and Γ differ), streaming metrics."""
+    from .batch import simulate_batch
+    setup = make_setup("two_link")
+    robot, reg, c0 = setup.robot, setup.regressor, setup.controller
+    theta = reg.true_parameters(robot)
+    rng = np.random.default_rng(0)
+    ctrls = [AdaptiveOFT(reg, c0.trajectory, c0.gains.scaled(adaptation_gain=rng.uniform(0.5, 1.5)),
+                         rng.uniform(0.6, 1.0, theta.size) * theta) for _ in range(size)]
+    opts = [SimulationOptions(duration=duration, dt=dt,
+                              q0_offset=tuple(rng.uniform(-0.02, 0.02, 2))) for _ in range(size)]
+    simulate_batch(robot, ctrls[:2], [replace(o, duration=10 * dt) for o in opts[:2]],
+                   threads=threads)                                  # compile / load
+    t0, c0_cpu = time.perf_counter(), time.process_time()
+    batch = simulate_batch(robot, ctrls, opts, threads=threads, keep_log=False)
+    wall = time.perf_counter() - t0
+    final = batch.column("final_error_rad")
+    return {"size": size, "duration_s": duration, "threads": threads, "wall_s": wall,
+            "cpu_s": time.process_time() - c0_cpu, "loop_s": batch.wall_time_s,
+            "backend": batch.backend, "runs_per_s": size / wall,
+            "simulated_s_per_wall_s": size * duration / wall,
+            "projected_1000x20s_s": wall * (1000 / size) * (20.0 / duration),
+            "ok": batch.status.count("ok"), "median_final_error_rad": float(np.nanmedian(final))}
+
+
+def two_link_closed_form(theta: np.ndarray, g: float = 9.81):
+    """(M, C·v + g) of MATH.md §1 for θ (the plant of the solve_ivp reference)."""
+    t1, t2, t3, t4, t5 = theta
+
+    def dynamics(q, v):
+        c2, s2 = np.cos(q[1]), np.sin(q[1])
+        c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
+        m = np.array([[t1 + t3 + 2 * t2 * c2, t1 + t2 * c2], [t1 + t2 * c2, t1]])
+        h = -t2 * s2
+        cv = np.array([h * v[1] * v[0] + h * (v[0] + v[1]) * v[1], -h * v[0] * v[0]])
+        grav = np.array([t4 * g * c1 + t5 * g * c12, t5 * g * c12])
+        return m, cv + grav
+    return dynamics
+
+
+def bench_solve_ivp(duration: float, dt: float = 1e-3, rtol: float = 1e-7,
+                    atol: float = 1e-9) -> dict:
+    """The same closed loop with solve_ivp (RK45) on the closed-form two-link model.
+
+    The reference implementation evaluates the trajectory, Y_d, Ẏ_d and the controller at
+    every right-hand-side call (it cannot precompute on a grid). Accuracy is judged against
+    our RK4 at dt/4 (error of RK4 ∝ dt⁴, so that run is ≈ 256× more accurate).
+    """
+    from scipy.integrate import solve_ivp
+    setup = make_setup("two_link")
+    robot, c = setup.robot, setup.controller
+    theta = setup.regressor.true_parameters(robot)
+    dyn = two_link_closed_form(theta)
+    lim = robot.effort_limit
+    n, nz = 2, c.state_size
+    ref0 = c.reference(0.0)
+    q0 = ref0.q.copy()
+    x0 = np.concatenate([q0, np.zeros(n), c.initial_state(ref0, q0)])
+    evals = [0]
+
+    def rhs(t, x):
+        evals[0] += 1
+        q, v, z = x[:n], x[n:2 * n], x[2 * n:]
+        tau, zd = c.evaluate(c.reference(t), q, z)
+        m, rest = dyn(q, v)
+        a = np.linalg.solve(m, np.clip(tau, -lim, lim) - rest)
+        return np.concatenate([v, a, zd])
+
+    steps = int(round(duration / dt))
+    t_eval = np.linspace(0.0, duration, steps + 1)
+    t0 = time.perf_counter()
+    sol = solve_ivp(rhs, (0.0, duration), x0, method="RK45", rtol=rtol, atol=atol, t_eval=t_eval)
+    ivp_wall = time.perf_counter() - t0
+    ours_opts = SimulationOptions(duration=duration, dt=dt)
+    t0 = time.perf_counter()
+    ours = simulate(robot, c, ours_opts)
+    ours_wall = time.perf_counter() - t0
+    fine = simulate(robot, c, SimulationOptions(duration=duration, dt=dt / 4, log_every=4))
+    q_ivp = sol.y[:n].T
+    return {
+        "duration_s": duration, "rtol": rtol, "atol": atol, "ivp_wall_s": ivp_wall,
+        "ivp_rhs_evaluations": evals[0], "ivp_us_per_rhs": ivp_wall / evals[0] * 1e6,
+        "ours_wall_s": ours_wall, "ratio": ivp_wall / ours_wall,
+        "max_q_difference_rad": float(np.abs(q_ivp - ours.q).max()),
+        "ours_error_rad": float(np.abs(ours.q - fine.q).max()),
+        "ivp_error_rad": float(np.abs(q_ivp - fine.q).max()),
+        "ivp_final_error_metric_rad": float(np.abs(sol.y[:n].T - ours.q_desired)[
+            t_eval >= duration - 2].max()),
+        "ours_final_error_metric_rad": ours.metrics()["final_error_rad"],
+    }
+
+
+def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: str) -> str:
+    """The benchmark table as Markdown."""
+    out = [f"machine: {os.cpu_count()} CPUs, load average at start {load}", ""]
+    dur = rows[0]["duration_s"] if rows else 20.0
+    out.append(f"| robot | n | p | backend | wall {dur:g} s run (s) | real-time factor | loop only (s) "
+               "| µs / eval | ABA µs/call (share) | kernel µs/eval | Y_d, Ẏ_d precompute (s) "
+               "| numpy backend: wall (s), evaluate() µs | final error (rad) |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        out.append(
+            f"| {r['robot']} | {r['n']} | {r['p']} | {r['backend']} | {r['wall_s']:.3f} | "
+            f"{r['rtf']:.0f}× | {r['loop_s']:.3f} ({r['rtf_loop']:.0f}×) | {r['us_per_eval']:.2f} | "
+            f"{r['aba_us']:.2f} ({100 * r['aba_share']:.0f} %) | {r['kernel_us']:.2f} | "
+            f"{r['reference_s']:.3f} | {r['numpy_backend_wall_s']:.2f}, "
+            f"{r['numpy_evaluate_us']:.1f} | {r['final_error_rad']:.2e} |")
+    if batch:
+        out += ["", f"batched: {batch['size']} two-link runs × {batch['duration_s']:g} s "
+                    f"({batch['backend']}, {batch['threads']} threads): {batch['wall_s']:.1f} s wall "
+                    f"({batch['cpu_s']:.1f} s CPU), {batch['runs_per_s']:.1f} runs/s, "
+                    f"{batch['simulated_s_per_wall_s']:.0f} simulated s per wall s; "
+                    f"1000 × 20 s projected {batch['projected_1000x20s_s']:.0f} s; "
+                    f"{batch['ok']} ok, median final error {batch['median_final_error_rad']:.2e} rad"]
+    if ivp:
+        out += ["", f"solve_ivp reference (RK45, rtol {ivp['rtol']:g}, atol {ivp['atol']:g}, "
+                    f"closed-form two-link model, {ivp['duration_s']:g} s): {ivp['ivp_wall_s']:.2f} s "
+                    f"({ivp['ivp_rhs_evaluations']} RHS calls, {ivp['ivp_us_per_rhs']:.0f} µs each) vs "
+                    f"ours {ivp['ours_wall_s']:.3f} s → **{ivp['ratio']:.0f}× faster**; "
+                    f"max |q_ivp − q_ours| = {ivp['max_q_difference_rad']:.1e} rad; error against RK4 "
+                    f"at dt/4: ours {ivp['ours_error_rad']:.1e} rad, solve_ivp {ivp['ivp_error_rad']:.1e} rad"]
+    return "\n".join(out)
+
+
+def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int = 3,
+              batch_size: int = 1000, batch_duration: float = 20.0, threads: int | None = None,
+              ivp: bool = True, numpy_duration: float = 2.0, log=print) -> dict:
+    """Run the benchmark; returns every figure (and prints progress through `log`)."""
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    rows = []
+    for name in robots:
+        log(f"[bench] {name}: building …")
+        setup = make_setup(name, duration)
+        log(f"[bench] {name}: {reps} × {duration:g} s …")
+        rows.append(bench_single(setup, duration, dt, reps, numpy_duration))
+    batch = None
+    if batch_size:
+        log(f"[bench] batch of {batch_size} × {batch_duration:g} s …")
+        batch = bench_batch(batch_size, batch_duration, threads or os.cpu_count() or 1, dt)
+    ivp_row = None
+    if ivp:
+        log("[bench] solve_ivp reference …")
+        ivp_row = bench_solve_ivp(duration, dt)
+    report = format_report(rows, batch, ivp_row, load)
+    return {"rows": rows, "batch": batch, "solve_ivp": ivp_row, "load_average": load,
+            "report": report}
+
+
+def save_json(figures: dict, path) -> None:
+    """Write the figures as JSON."""
+    with open(path, "w") as fh:
+        json.dump(figures, fh, indent=2)
