@@ -37,7 +37,8 @@ from .robot import Robot
 from .sensing import MeasurementNoise
 from .simulation import (Plan, RawRun, SimulationOptions, build_result, check_compatible,
                          choose_backend, controller_function, initial_conditions,
-                         integrate_numpy, make_plan, new_raw, reference_rows)
+                         integrate_numpy, make_plan, new_raw, post_sample_function,
+                         reference_rows)
 
 log = logging.getLogger(__name__)
 
@@ -256,6 +257,7 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
         rows = reference_rows(plan.ref)
         if stacked is not None:
             ctrl = controller_function(stacked, rows)
+            post = post_sample_function(stacked, rows)
         else:
             member_rows = reference_rows(plan_ref_member)
             funcs = [controller_function(c, member_rows) for c in controllers]
@@ -264,8 +266,14 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
                 outs = [f(i, qm[b], vm[b], zz[b]) for b, f in enumerate(funcs)]
                 return (np.stack([o[0] for o in outs]),
                         np.stack([np.asarray(o[1], float) for o in outs]))
+            posts = [post_sample_function(c, member_rows) for c in controllers]
+            post = None
+            if any(p is not None for p in posts):
+                def post(i, qm, zz):
+                    return np.stack([zz[b] if p is None else np.asarray(p(i, qm[b], zz[b]), float)
+                                     for b, p in enumerate(posts)])
         raw = integrate_numpy(plan, ctrl, parallel_plant(robot, nb, threads), q, v, z, noise,
-                              raw, streaming=True)
+                              raw, streaming=True, post_sample=post)
     metrics = [_member_metrics(member_plan, raw, b, controllers[b], robot, regressor)
                for b in range(nb)]
     return BatchResult(metrics=metrics, wall_time_s=raw.wall_time_s, backend=raw.backend,

@@ -117,8 +117,12 @@ class SimulationOptions:
         return int(round(self.duration / self.effective_dt))
 
     def to_dict(self) -> dict:
-        """JSON-ready copy (tuples as lists, the sensor as a dict)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        """JSON-ready copy (vectors as lists of floats, the sensor as a dict)."""
+        out = asdict(self)
+        for name in ("q0_offset", "v0"):
+            if out[name] is not None:
+                out[name] = [float(x) for x in np.asarray(out[name], float)]
+        return out
 
 
 # --- shared machinery of single and batched runs --------------------------------------------
@@ -263,7 +267,8 @@ def new_raw(plan: Plan, B: int, keep_log: bool = True) -> RawRun:
 # --- the numpy backend ----------------------------------------------------------------------
 
 def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | None,
-                    raw: RawRun, keep_log: bool = True, streaming: bool = False) -> RawRun:
+                    raw: RawRun, keep_log: bool = True, streaming: bool = False,
+                    post_sample=None) -> RawRun:
     """RK4 loop with any controller, for one member ((n,) arrays) or a batch ((B, n) arrays).
 
     Args:
@@ -271,6 +276,8 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
             q (v_meas is only passed on to oracle controllers).
         plant: ``plant(q, v, τ_applied) -> a`` (ABA), on arrays shaped like q.
         noise: measurement noise (sampled-data mode), or None.
+        post_sample: ``post_sample(i, q_meas, z) -> z`` applied at sample instants after τ
+            (`Controller.post_sample`), or None.
         streaming: accumulate the full-rate metrics of `raw.stream` (batches).
     A single run stops at divergence; in a batch a diverged member is frozen (its state is
     put back to its last finite value every step, never logged again) and the others go on.
@@ -338,6 +345,11 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
                     qm, vm = measure(k // m, q, v)
                     tc, zd1 = ctrl(i, qm, vm, z)
                     tau_a = np.minimum(np.maximum(tc, -limit), limit)
+                    if post_sample is not None:
+                        z_post = post_sample(i, qm, z)
+                        if z_post is not z:
+                            z = np.asarray(z_post, float)
+                            zd1 = ctrl(i, qm, vm, z)[1]
                 else:
                     zd1 = ctrl(i, qm, vm, z)[1]
             else:
@@ -423,6 +435,13 @@ def controller_function(controller: Controller, rows: list[ReferenceSample]):
     return lambda i, q, v, z: evaluate(rows[i], q, z)
 
 
+def post_sample_function(controller: Controller, rows: list[ReferenceSample]):
+    """``post(i, q_meas, z) -> z`` when the controller overrides `post_sample`, else None."""
+    if type(controller).post_sample is Controller.post_sample:
+        return None
+    return lambda i, q, z: controller.post_sample(rows[i], q, z)
+
+
 def reference_rows(ref: ReferenceSample) -> list[ReferenceSample]:
     """All samples of a grid as `ReferenceSample` views (built without `dataclasses.fields`)."""
     arrays = [ref.q, ref.qd, ref.qdd, ref.qddd, ref.regressor, ref.regressor_rate, ref.torque]
@@ -485,8 +504,10 @@ def simulate(robot: Robot, controller: Controller, options: SimulationOptions | 
         raw = kernels.integrate(plan, [controller], robot, q, v, z, [options.sensor.seed], raw)
     else:
         noise = MeasurementNoise(options.sensor, plan.n) if plan.per_sample else None
-        ctrl = controller_function(controller, reference_rows(plan.ref))
-        raw = integrate_numpy(plan, ctrl, single_plant(robot), q[0], v[0], z[0], noise, raw)
+        rows = reference_rows(plan.ref)
+        ctrl = controller_function(controller, rows)
+        raw = integrate_numpy(plan, ctrl, single_plant(robot), q[0], v[0], z[0], noise, raw,
+                              post_sample=post_sample_function(controller, rows))
     return build_result(plan, raw, 0, robot, controller, options, regressor, config)
 
 

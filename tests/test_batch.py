@@ -169,3 +169,41 @@ def test_bad_batches_are_rejected(arm):
         simulate_batch(robot, ctrls + [ctrls[0]], opts)
     with pytest.raises(ConfigError, match="at least one"):
         simulate_batch(robot, [])
+
+
+def test_members_of_an_unstackable_controller_type(arm):
+    """A controller class without batch support (a finite-difference PD with a post_sample
+    memory) is evaluated member by member; the batch still equals the single runs exactly
+    (500 Hz, 2^12 counts, noise seeds 1 and 2, 0.3 s)."""
+    from oft_control import Controller
+
+    class FDPD(Controller):
+        name = "fd_pd_batch_test"
+
+        def __init__(self, trajectory, kp):
+            self.trajectory, self.kp = trajectory, np.asarray(kp)
+
+        @property
+        def state_size(self):
+            return 2
+
+        def initial_state(self, ref0, q_meas0):
+            return np.array(q_meas0, float)
+
+        def evaluate(self, ref, q_meas, z):
+            assert q_meas.shape == (2,)                       # never batched
+            return self.kp * (ref.q - q_meas) - 0.05 * self.kp * (q_meas - z) * 500, 0 * z
+
+        def post_sample(self, ref, q_meas, z):
+            return np.array(q_meas, float)
+
+    robot, traj = arm[0], arm[2]
+    ctrls = [FDPD(traj, (3000.0, 300.0)), FDPD(traj, (2000.0, 200.0))]
+    sensor = SensorModel(sample_rate_hz=500.0, encoder_counts_per_rev=2 ** 12, noise_std_rad=1e-4)
+    opts = [SimulationOptions(duration=0.3, sensor=replace(sensor, seed=b + 1)) for b in range(2)]
+    batch = simulate_batch(robot, ctrls, opts)
+    assert batch.backend == "numpy"
+    for b in range(2):
+        alone = simulate(robot, ctrls[b], opts[b])
+        np.testing.assert_array_equal(batch.member(b).q, alone.q)
+        np.testing.assert_array_equal(batch.member(b).tau_cmd, alone.tau_cmd)

@@ -303,3 +303,43 @@ def test_output_feedback_controller_is_never_given_the_velocity(arm):
             return super().evaluate(ref, q_meas, z)
     r = simulate(arm[0], Strict(arm[2]), SimulationOptions(duration=0.01))
     assert r.status == "ok"
+
+
+class FiniteDifferencePD(Controller):
+    """τ_j = K_p (q_d − y_j) + K_d (q̇_d − (y_j − y_{j−1})/T_s); z = y_{j−1} (post_sample)."""
+
+    name = "fd_pd_test"
+
+    def __init__(self, trajectory, period, kp=(3000.0, 300.0), kd=(100.0, 10.0)):
+        self.trajectory, self.period = trajectory, period
+        self.kp, self.kd = np.asarray(kp), np.asarray(kd)
+
+    @property
+    def state_size(self):
+        return 2
+
+    def initial_state(self, ref0, q_meas0):
+        return np.array(q_meas0, float)
+
+    def evaluate(self, ref, q_meas, z):
+        v_hat = (q_meas - z) / self.period
+        return self.kp * (ref.q - q_meas) + self.kd * (ref.qd - v_hat), np.zeros_like(z)
+
+    def post_sample(self, ref, q_meas, z):
+        return np.array(q_meas, float)
+
+
+def test_post_sample_gives_a_finite_difference_memory(arm):
+    """A finite-difference PD keeps y_{j−1} through post_sample: at every sample instant of a
+    500 Hz run (m = 2) τ_j = K_p(q_d − y_j) + K_d(q̇_d − (y_j − y_{j−1})/T_s), with y = Q(q)
+    for 2^12 counts, recomputed from the logged true q (to 1e-9 N·m)."""
+    sensor = SensorModel(sample_rate_hz=500.0, encoder_counts_per_rev=2 ** 12)
+    c = FiniteDifferencePD(arm[2], 1 / 500)
+    r = simulate(arm[0], c, SimulationOptions(duration=0.2, q0_offset=(0.01, 0.0), sensor=sensor))
+    step = 2 * np.pi / 2 ** 12
+    y = np.round(r.q[::2] / step) * step
+    y_prev = np.vstack([y[:1], y[:-1]])
+    want = c.kp * (r.q_desired[::2] - y) + c.kd * (r.qd_desired[::2] - (y - y_prev) * 500)
+    np.testing.assert_allclose(r.tau_cmd[::2], want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.controller_state[::2], y, rtol=0, atol=1e-15)
+    assert np.abs(np.diff(y, axis=0)).max() > 0          # the reading changed: a real check

@@ -5,8 +5,12 @@
     τ = Y_d θ̂ + K_ϑ tanh(ϑ) + K_σ tanh(σ q̃)                        (applied as sat(τ))
 
 with q̃ = q_d − q_meas. Controller state (x_c, z) ∈ ℝⁿ⁺ᵖ; no velocity is used.
-In continuous-time simulation the state is integrated with the plant (RK4); in sampled-data
-mode it is integrated over each sample period with the measurement held.
+In continuous-time simulation the state is integrated with the plant (RK4, evaluated at every
+stage). In sampled-data mode (`SensorModel(sample_rate_hz=f_s)`) τ is computed at each sample
+instant t_j from the held reading y_j and held (ZOH) for T_s = 1/f_s, while (x_c, z) is
+integrated over [t_j, t_j + T_s) by the same RK4 substeps (T_s/m each) with q_meas = y_j held
+and q_d, Y_d, Ẏ_d still varying: the exact flow of the controller ODE for a held input, up to
+RK4 error — not a forward-Euler or Tustin discretisation.
 """
 
 from __future__ import annotations
@@ -104,6 +108,8 @@ class FixedModelOFT(Controller):
     """Non-adaptive OFT: the same filter and feedback, feedforward τ_d = Y_d θ_model (fixed).
 
     `theta_model` may be exact or deliberately wrong; it shows what adaptation buys.
+    Sampled data: the filter state x_c is integrated like `AdaptiveOFT`'s (held reading over
+    each sample period, RK4 substeps), τ is held between samples.
     """
 
     name = "oft_fixed_model"

@@ -7,6 +7,12 @@ trajectory, Y_d, Ẏ_d, τ_d) is computed once by `reference(t)` on the simulato
 commanded torque and ż. The plant's velocity is not an argument anywhere, so an output-feedback
 controller cannot read it; controllers that need it derive from `OracleController`.
 
+Sampled data (`oft_control.sensing`): the simulator calls `evaluate` at every RK4 stage as in
+continuous time, but with q_meas (and, for oracles, v) held at the last sample reading; the τ
+of the sample instant is held (ZOH) and the ż of every stage integrates z over the period.
+A controller whose law is itself discrete (e.g. a finite-difference PD) keeps its memory in z
+and says in its docstring how it maps onto this.
+
 Batching: q_meas of shape (B, n) and z of shape (B, state_size) are accepted by the controllers
 of this package (a reference sample broadcasts over the batch).
 """
@@ -81,6 +87,15 @@ class Controller(ABC):
     def evaluate(self, ref: ReferenceSample, q_meas: np.ndarray,
                  z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(τ_cmd in N·m, ż) at one reference sample."""
+
+    def post_sample(self, ref: ReferenceSample, q_meas: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Sampled-data mode only: the state to integrate from after the sample instant.
+
+        Called at each sample instant t_j after τ_j = evaluate(ref_j, y_j, z)[0] has been
+        computed (and held); a discrete-time memory such as the previous reading of a
+        finite-difference PD is stored here (z ← f(y_j, z)). The default keeps z.
+        """
+        return z
 
     def parameter_estimate(self, ref: ReferenceSample, q_meas: np.ndarray,
                            z: np.ndarray) -> np.ndarray | None:
