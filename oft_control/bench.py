@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from .batch import simulate_batch
 from .controllers import AdaptiveOFT, OFTGains, two_link_preset
 from .feasibility import required_torque
 from .regressor import BaseParameterRegressor, Regressor, TwoLinkRegressor
@@ -173,7 +174,6 @@ def bench_single(setup: Setup, duration: float, dt: float, reps: int,
 
 def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3) -> dict:
     """Throughput of `size` two-link runs (θ̂(0), q0 offset and Γ differ), streaming metrics."""
-    from .batch import simulate_batch
     setup = make_setup("two_link")
     robot, reg, c0 = setup.robot, setup.regressor, setup.controller
     theta = reg.true_parameters(robot)
