@@ -203,7 +203,7 @@ def stack_controllers(controllers: Sequence[Controller]):
 def simulate_batch(robot: Robot, controllers: Sequence[Controller],
                    options: SimulationOptions | Sequence[SimulationOptions] | None = None,
                    threads: int | None = None, keep_log: bool = True,
-                   regressor: Regressor | None = None) -> BatchResult:
+                   regressor: Regressor | None = None, workers: int = 1) -> BatchResult:
     """Simulate B closed loops at once; member b equals ``simulate(robot, controllers[b], options[b])``.
 
     Args:
@@ -216,6 +216,10 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
         keep_log: keep the (decimated, `log_every`) trajectories; False keeps only the first
             and the last step of each member (metrics are full-rate either way).
         regressor: expresses the plant's θ for the results (default: the controllers').
+        workers: split the members over this many processes (``spawn``), each running its
+            share as a batch with `threads` ABA threads (default 1 thread per worker). Results
+            are the same as in one process; on a busy machine processes degrade gracefully
+            where OpenMP threads stall at every barrier.
     """
     controllers = list(controllers)
     if not controllers:
@@ -233,6 +237,11 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
     if not keep_log:
         opts = [replace(o, log_every=max(o.num_steps, 1)) for o in opts]
     nb = len(controllers)
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise ConfigError(f"workers = {workers!r} must be a whole number ≥ 1")
+    if workers > 1 and nb >= 2:
+        return _simulate_in_processes(robot, controllers, opts, threads, regressor,
+                                      min(int(workers), nb))
     backend = choose_backend(opts[0].backend, controllers)
     stacked = None
     if backend == "numpy":
@@ -279,6 +288,45 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
     return BatchResult(metrics=metrics, wall_time_s=raw.wall_time_s, backend=raw.backend,
                        log_every=opts[0].log_every, plan=member_plan, raw=raw, robot=robot,
                        controllers=controllers, options=opts, regressor=regressor)
+
+
+def _chunk(robot, controllers, opts, threads, regressor):
+    """Worker process: one share of a batch (opts already validated, logging decided)."""
+    part = simulate_batch(robot, controllers, opts, threads=threads, regressor=regressor)
+    return part.raw, part.metrics
+
+
+def _simulate_in_processes(robot, controllers, opts, threads, regressor, workers) -> BatchResult:
+    """`simulate_batch` with the members split over `workers` spawned processes."""
+    import multiprocessing
+    import time as _time
+    shares = np.array_split(np.arange(len(controllers)), workers)
+    per_worker = int(threads) if threads is not None else 1
+    start = _time.perf_counter()
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        parts = pool.starmap(_chunk, [(robot, [controllers[i] for i in idx],
+                                       [opts[i] for i in idx], per_worker, regressor)
+                                      for idx in shares])
+    wall = _time.perf_counter() - start
+    raws = [p[0] for p in parts]
+    rows = max(r.q.shape[0] for r in raws)
+    if any(r.q.shape[0] != rows for r in raws):
+        raise RuntimeError("batch shares disagree on the log size")     # cannot happen
+    cat1 = lambda name: np.concatenate([getattr(r, name) for r in raws], axis=1)  # noqa: E731
+    cat0 = lambda name: np.concatenate([getattr(r, name) for r in raws], axis=0)  # noqa: E731
+    raw = RawRun(q=cat1("q"), v=cat1("v"), z=cat1("z"), tau_cmd=cat1("tau_cmd"),
+                 tau_applied=cat1("tau_applied"), q_meas=cat1("q_meas"),
+                 log_step=cat1("log_step"), rows=cat0("rows"), status=cat0("status"),
+                 last_step=cat0("last_step"), stream=cat0("stream"), wall_time_s=wall,
+                 backend=raws[0].backend)
+    metrics = [m for p in parts for m in p[1]]
+    for m in metrics:
+        m["wall_time_s"] = wall
+    plan = make_plan(robot, controllers[0], opts[0])
+    return BatchResult(metrics=metrics, wall_time_s=wall, backend=raw.backend,
+                       log_every=opts[0].log_every, plan=plan, raw=raw, robot=robot,
+                       controllers=list(controllers), options=list(opts), regressor=regressor)
 
 
 def parallel_plant(robot: Robot, size: int, threads: int):

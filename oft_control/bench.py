@@ -172,8 +172,11 @@ def bench_single(setup: Setup, duration: float, dt: float, reps: int,
     }
 
 
-def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3) -> dict:
-    """Throughput of `size` two-link runs (θ̂(0), q0 offset and Γ differ), streaming metrics."""
+def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3,
+                workers: int = 1) -> dict:
+    """Throughput of `size` two-link runs (θ̂(0), q0 offset and Γ differ), streaming metrics.
+
+    `workers` processes share the members, each with `threads` ABA threads."""
     setup = make_setup("two_link")
     robot, reg, c0 = setup.robot, setup.regressor, setup.controller
     theta = reg.true_parameters(robot)
@@ -185,10 +188,11 @@ def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3) -> d
     simulate_batch(robot, ctrls[:2], [replace(o, duration=10 * dt) for o in opts[:2]],
                    threads=threads)                                  # compile / load
     t0, c0_cpu = time.perf_counter(), time.process_time()
-    batch = simulate_batch(robot, ctrls, opts, threads=threads, keep_log=False)
+    batch = simulate_batch(robot, ctrls, opts, threads=threads, keep_log=False, workers=workers)
     wall = time.perf_counter() - t0
     final = batch.column("final_error_rad")
-    return {"size": size, "duration_s": duration, "threads": threads, "wall_s": wall,
+    return {"size": size, "duration_s": duration, "threads": threads, "workers": workers,
+            "wall_s": wall,
             "cpu_s": time.process_time() - c0_cpu, "loop_s": batch.wall_time_s,
             "backend": batch.backend, "runs_per_s": size / wall,
             "simulated_s_per_wall_s": size * duration / wall,
@@ -280,8 +284,9 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
             f"{r['numpy_evaluate_us']:.1f} | {r['final_error_rad']:.2e} |")
     if batch:
         out += ["", f"batched: {batch['size']} two-link runs × {batch['duration_s']:g} s "
-                    f"({batch['backend']}, {batch['threads']} threads): {batch['wall_s']:.1f} s wall "
-                    f"({batch['cpu_s']:.1f} s CPU), {batch['runs_per_s']:.1f} runs/s, "
+                    f"({batch['backend']}, {batch['workers']} process(es) × {batch['threads']} ABA "
+                    f"thread(s)): {batch['wall_s']:.1f} s wall "
+                    f"(main process CPU {batch['cpu_s']:.1f} s), {batch['runs_per_s']:.1f} runs/s, "
                     f"{batch['simulated_s_per_wall_s']:.0f} simulated s per wall s; "
                     f"1000 × 20 s projected {batch['projected_1000x20s_s']:.0f} s; "
                     f"{batch['ok']} ok, median final error {batch['median_final_error_rad']:.2e} rad"]
@@ -297,7 +302,8 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
 
 def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int = 3,
               batch_size: int = 1000, batch_duration: float = 20.0, threads: int | None = None,
-              ivp: bool = True, numpy_duration: float = 2.0, log=print) -> dict:
+              ivp: bool = True, numpy_duration: float = 2.0, log=print,
+              workers: int | None = None) -> dict:
     """Run the benchmark; returns every figure (and prints progress through `log`)."""
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     rows = []
@@ -309,7 +315,8 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
     batch = None
     if batch_size:
         log(f"[bench] batch of {batch_size} × {batch_duration:g} s …")
-        batch = bench_batch(batch_size, batch_duration, threads or os.cpu_count() or 1, dt)
+        workers = workers or os.cpu_count() or 1
+        batch = bench_batch(batch_size, batch_duration, threads or 1, dt, workers)
     ivp_row = None
     if ivp:
         log("[bench] solve_ivp reference …")

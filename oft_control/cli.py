@@ -138,7 +138,9 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--batch-duration", type=positive_float, default=20.0, metavar="S",
                    help="simulated time of each batch run, s (default 20)")
     p.add_argument("--threads", type=int, default=None,
-                   help="abaInParallel threads (default: all CPUs)")
+                   help="abaInParallel threads per batch process (default 1)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes sharing the batch (default: all CPUs)")
     p.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
     p.add_argument("--quick", action="store_true",
                    help="small settings: 1 rep, batch of 100 × 5 s")
@@ -155,9 +157,10 @@ def cmd_bench(args) -> int:
     unknown = sorted(set(robots) - set(ROBOTS))
     if unknown:
         raise ConfigError(f"unknown bench robot(s) {unknown}; valid: {list(ROBOTS)}")
-    if args.reps < 1 or args.batch_size < 0 or (args.threads is not None and args.threads < 1):
+    if args.reps < 1 or args.batch_size < 0 or (args.threads is not None and args.threads < 1) \
+            or (args.workers is not None and args.workers < 1):
         raise ConfigError(f"--reps {args.reps} must be ≥ 1, --batch-size {args.batch_size} ≥ 0, "
-                          f"--threads {args.threads} ≥ 1")
+                          f"--threads {args.threads} and --workers {args.workers} ≥ 1")
     reps, size, bdur = args.reps, args.batch_size, args.batch_duration
     if args.quick:
         reps, size, bdur = 1, min(size, 100), min(bdur, 5.0)
@@ -165,7 +168,8 @@ def cmd_bench(args) -> int:
         print("note: OMP_WAIT_POLICY is not PASSIVE: batched ABA threads may spin "
               "(export OMP_WAIT_POLICY=PASSIVE before starting Python)", file=sys.stderr)
     figures = run_bench(robots, duration=args.duration, reps=reps, batch_size=size,
-                        batch_duration=bdur, threads=args.threads, ivp=not args.no_ivp,
+                        batch_duration=bdur, threads=args.threads, workers=args.workers,
+                        ivp=not args.no_ivp,
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(figures["report"])
     if args.json:

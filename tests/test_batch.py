@@ -207,3 +207,18 @@ def test_members_of_an_unstackable_controller_type(arm):
         alone = simulate(robot, ctrls[b], opts[b])
         np.testing.assert_array_equal(batch.member(b).q, alone.q)
         np.testing.assert_array_equal(batch.member(b).tau_cmd, alone.tau_cmd)
+
+
+@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
+def test_worker_processes_give_the_same_batch(arm):
+    """workers = 2 (spawned processes, 2 + 1 members) gives bit-identical members and
+    metrics to the one-process batch (1 s, sampled at 1 kHz with noise)."""
+    robot = arm[0]
+    ctrls, opts = members(arm)
+    opts = [replace(o, duration=1.0) for o in opts]
+    one = simulate_batch(robot, ctrls, opts)
+    two = simulate_batch(robot, ctrls, opts, workers=2)
+    for b in range(3):
+        np.testing.assert_array_equal(two.member(b).q, one.member(b).q)
+        np.testing.assert_array_equal(two.member(b).theta_hat, one.member(b).theta_hat)
+        assert two.metrics[b]["final_error_rad"] == one.metrics[b]["final_error_rad"]
