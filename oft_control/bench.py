@@ -187,13 +187,19 @@ def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3,
                               q0_offset=tuple(rng.uniform(-0.02, 0.02, 2))) for _ in range(size)]
     simulate_batch(robot, ctrls[:2], [replace(o, duration=10 * dt) for o in opts[:2]],
                    threads=threads)                                  # compile / load
+    import resource
+    children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0, c0_cpu = time.perf_counter(), time.process_time()
     batch = simulate_batch(robot, ctrls, opts, threads=threads, keep_log=False, workers=workers)
     wall = time.perf_counter() - t0
+    children1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    worker_cpu = (children1.ru_utime + children1.ru_stime
+                  - children0.ru_utime - children0.ru_stime)
     final = batch.column("final_error_rad")
     return {"size": size, "duration_s": duration, "threads": threads, "workers": workers,
             "wall_s": wall,
-            "cpu_s": time.process_time() - c0_cpu, "loop_s": batch.wall_time_s,
+            "cpu_s": time.process_time() - c0_cpu, "worker_cpu_s": worker_cpu,
+            "loop_s": batch.wall_time_s,
             "backend": batch.backend, "runs_per_s": size / wall,
             "simulated_s_per_wall_s": size * duration / wall,
             "projected_1000x20s_s": wall * (1000 / size) * (20.0 / duration),
@@ -286,7 +292,7 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
         out += ["", f"batched: {batch['size']} two-link runs × {batch['duration_s']:g} s "
                     f"({batch['backend']}, {batch['workers']} process(es) × {batch['threads']} ABA "
                     f"thread(s)): {batch['wall_s']:.1f} s wall "
-                    f"(main process CPU {batch['cpu_s']:.1f} s), {batch['runs_per_s']:.1f} runs/s, "
+                    f"(CPU: main {batch['cpu_s']:.1f} s + workers {batch['worker_cpu_s']:.1f} s), {batch['runs_per_s']:.1f} runs/s, "
                     f"{batch['simulated_s_per_wall_s']:.0f} simulated s per wall s; "
                     f"1000 × 20 s projected {batch['projected_1000x20s_s']:.0f} s; "
                     f"{batch['ok']} ok, median final error {batch['median_final_error_rad']:.2e} rad"]
