@@ -317,7 +317,7 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
         log(f"[bench] {name}: building …")
         setup = make_setup(name, duration)
         log(f"[bench] {name}: {reps} × {duration:g} s …")
-        rows.append(bench_single(setup, duration, dt, reps, numpy_duration))
+        rows.append(bench_single(setup, duration, dt, reps, min(numpy_duration, duration)))
     batch = None
     if batch_size:
         log(f"[bench] batch of {batch_size} × {batch_duration:g} s …")

@@ -343,3 +343,18 @@ def test_post_sample_gives_a_finite_difference_memory(arm):
     np.testing.assert_allclose(r.tau_cmd[::2], want, rtol=0, atol=1e-9)
     np.testing.assert_allclose(r.controller_state[::2], y, rtol=0, atol=1e-15)
     assert np.abs(np.diff(y, axis=0)).max() > 0          # the reading changed: a real check
+
+
+def test_sampled_result_saves_and_loads(arm, tmp_path):
+    """A sampled run with numpy-array options saves (JSON-ready configuration: sensor as a
+    dict, vectors as lists) and loads back with identical arrays."""
+    from oft_control import load_result, save_result
+    sensor = SensorModel(sample_rate_hz=300.0, encoder_counts_per_rev=2 ** 16)
+    r = simulate(arm[0], adaptive(arm), SimulationOptions(
+        duration=0.1, q0_offset=np.array([0.01, -0.02]), sensor=sensor, log_every=3))
+    back = load_result(save_result(r, tmp_path / "run"))
+    sim = back.config["simulation"]
+    assert sim["sensor"]["sample_rate_hz"] == 300.0 and sim["q0_offset"] == [0.01, -0.02]
+    assert sim["steps_per_sample"] == 4 and sim["dt_effective"] == pytest.approx(1 / 1200)
+    np.testing.assert_array_equal(back.q, r.q)
+    np.testing.assert_array_equal(back.t, r.t)
