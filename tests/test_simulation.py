@@ -358,3 +358,13 @@ def test_sampled_result_saves_and_loads(arm, tmp_path):
     assert sim["steps_per_sample"] == 4 and sim["dt_effective"] == pytest.approx(1 / 1200)
     np.testing.assert_array_equal(back.q, r.q)
     np.testing.assert_array_equal(back.t, r.t)
+
+
+def test_without_numba_auto_falls_back_to_numpy(arm, monkeypatch):
+    """If numba cannot be imported, backend 'auto' uses numpy and 'numba' is refused by name."""
+    from oft_control import kernels
+    monkeypatch.setattr(kernels, "_HAVE_NUMBA", False)
+    r = simulate(arm[0], adaptive(arm), SimulationOptions(duration=0.01))
+    assert r.config["simulation"]["backend"] == "numpy"
+    with pytest.raises(ConfigError, match="numba is not installed"):
+        simulate(arm[0], adaptive(arm), SimulationOptions(duration=0.01, backend="numba"))
