@@ -276,11 +276,11 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
                 return (np.stack([o[0] for o in outs]),
                         np.stack([np.asarray(o[1], float) for o in outs]))
             posts = [post_sample_function(c, member_rows) for c in controllers]
-            post = None
-            if any(p is not None for p in posts):
-                def post(i, qm, zz):
-                    return np.stack([zz[b] if p is None else np.asarray(p(i, qm[b], zz[b]), float)
-                                     for b, p in enumerate(posts)])
+
+            def post_each(i, qm, zz):
+                return np.stack([zz[b] if p is None else np.asarray(p(i, qm[b], zz[b]), float)
+                                 for b, p in enumerate(posts)])
+            post = post_each if any(p is not None for p in posts) else None
         raw = integrate_numpy(plan, ctrl, parallel_plant(robot, nb, threads), q, v, z, noise,
                               raw, streaming=True, post_sample=post)
     metrics = [_member_metrics(member_plan, raw, b, controllers[b], robot, regressor)

@@ -235,7 +235,7 @@ def bench_solve_ivp(duration: float, dt: float = 1e-3, rtol: float = 1e-7,
     theta = setup.regressor.true_parameters(robot)
     dyn = two_link_closed_form(theta)
     lim = robot.effort_limit
-    n, nz = 2, c.state_size
+    n = 2
     ref0 = c.reference(0.0)
     q0 = ref0.q.copy()
     x0 = np.concatenate([q0, np.zeros(n), c.initial_state(ref0, q0)])

@@ -388,7 +388,6 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
     if nb == 1:
         model, data, aba, world = robot.model, robot.data, pin.aba, pin.Convention.WORLD
         q1, v1, t1 = qs[0], vs[0], ta[0]
-        plant = None
     else:
         pool = pin.ModelPool(robot.model, max(threads, 1))
         acc = np.zeros((nb, n))

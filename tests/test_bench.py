@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from oft_control.bench import bench_solve_ivp, two_link_closed_form
 from oft_control.cli import main
