@@ -219,7 +219,8 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
         workers: split the members over this many processes (``spawn``), each running its
             share as a batch with `threads` ABA threads (default 1 thread per worker). Results
             are the same as in one process; on a busy machine processes degrade gracefully
-            where OpenMP threads stall at every barrier.
+            where OpenMP threads stall at every barrier. Robot, controllers and options are
+            pickled to the workers (controller classes must be importable, not local).
     """
     controllers = list(controllers)
     if not controllers:

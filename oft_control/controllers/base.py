@@ -138,9 +138,13 @@ class OracleController(Controller):
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n)."""
+    if matrix.ndim == 2:                     # one matrix (shared by a batch): one BLAS call
+        return vector @ matrix.T
     return (matrix @ vector[..., None])[..., 0]
 
 
 def tmatvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """matrixᵀ @ vector over leading axes: (…, n, p) × (…, n) → (…, p)."""
+    if matrix.ndim == 2:
+        return vector @ matrix
     return (vector[..., None, :] @ matrix)[..., 0, :]
