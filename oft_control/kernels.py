@@ -52,7 +52,8 @@ def supports(controller) -> bool:
 
 # int config ci[...]
 (N, P, NZ, B, ADAPTIVE, M, D, LOG_EVERY, STEPS, CHUNK, K_FINAL, K_AFTER5, O_REF, WR, O_PAR,
- WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM, KEEP_LOG, STREAMING, O_PL, NCI) = range(29)
+ WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM, KEEP_LOG, STREAMING, O_PL, HOLD_REF,
+ NCI) = range(30)
 # scalars f[0:4]
 S_H, S_BOUND, S_QSTEP, S_TOL = range(4)
 
@@ -215,6 +216,8 @@ if _HAVE_NUMBA:
                 for j in range(nz):
                     f[w + ozs + j] = f[w + oz + j]
                 gi = 2 * k
+                if m and ci[HOLD_REF]:
+                    gi = 2 * (k - k % m)
                 if m:
                     if k % m == 0:
                         jj = k // m
@@ -248,7 +251,7 @@ if _HAVE_NUMBA:
                     sq = 0.0
                     sat = False
                     for j in range(n):
-                        ej = f[ci[O_REF] + gi * ci[WR] + j] - f[w + oq + j]
+                        ej = f[ci[O_REF] + 2 * k * ci[WR] + j] - f[w + oq + j]
                         sq += ej * ej
                         if abs(ej) > err:
                             err = abs(ej)
@@ -295,6 +298,8 @@ if _HAVE_NUMBA:
                 for j in range(nz):
                     f[w + ozs + j] = f[w + oz + j] + c * f[w + ozd + (s - 1) * nz + j]
                 gi = 2 * k + (2 if s == 3 else 1)
+                if m and ci[HOLD_REF]:
+                    gi = 2 * (k - k % m)
                 ozd_s = w + ozd + s * nz
                 if m:
                     _control(ci, f, w, par, gi, w + oqm, w + ozs, w + otx, ozd_s,
@@ -378,6 +383,7 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
         offs[1], ref_table.shape[1], offs[2], par.shape[1], offs[3], ww, offs[4], offs[5], wl,
         offs[6], rows_n, offs[7], wm]
     ci[KEEP_LOG], ci[STREAMING], ci[O_PL] = int(keep_log), int(streaming), offs[8]
+    ci[HOLD_REF] = int(plan.hold_reference)
 
     noise = None
     if m and plan.noise_std > 0:

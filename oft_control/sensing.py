@@ -12,8 +12,9 @@ held measurements and its torque is held (zero-order hold) between samples:
   ``numpy.random.default_rng(seed)`` in sample order (row j, joint order);
 * with a delay of d samples the controller at t_j gets y_{j−d} (y_0 while j < d);
 * τ_j = τ(t_j, y_{j−d}, z(t_j)) is held (ZOH) over [t_j, t_j + T_s); the controller state z is
-  integrated over that period with the measurement held (its reference signals still vary in
-  time, on the RK4 grid).
+  integrated over that period by the RK4 substeps with the measurement held and — by default
+  (`SimulationOptions.hold_reference`), as in a digital controller — its reference sampled at
+  t_j and held too: a zero-order-hold discretisation of the controller's ODE.
 """
 
 from __future__ import annotations

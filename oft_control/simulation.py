@@ -59,6 +59,11 @@ class SimulationOptions:
         sensor: sampling, quantization, noise and delay (default: ideal continuous time).
         log_every: keep every k-th step in the result (the last step is always kept).
         backend: ``"auto"``, ``"numba"`` (compiled OFT kernel) or ``"numpy"`` (any controller).
+        hold_reference: sampled-data mode only. True (default): like a digital controller,
+            the controller samples its reference (t, q_d, Y_d, Ẏ_d, …) at t_j together with
+            the measurement and integrates its state over the period with both held (a
+            zero-order-hold discretisation of its ODE). False: only the measurement is held
+            and the reference keeps varying within the period.
     """
 
     duration: float = 20.0
@@ -69,6 +74,7 @@ class SimulationOptions:
     sensor: SensorModel = field(default_factory=SensorModel)
     log_every: int = 1
     backend: str = "auto"
+    hold_reference: bool = True
 
     def validated(self, num_joints: int) -> "SimulationOptions":
         """Check ranges and sizes; return self."""
@@ -97,6 +103,8 @@ class SimulationOptions:
         if isinstance(self.log_every, bool) or int(self.log_every) != self.log_every \
                 or self.log_every < 1:
             raise ConfigError(f"log_every = {self.log_every!r} must be a whole number ≥ 1")
+        if not isinstance(self.hold_reference, (bool, np.bool_)):
+            raise ConfigError(f"hold_reference = {self.hold_reference!r} must be True or False")
         if self.backend not in BACKENDS:
             raise ConfigError(f"backend = {self.backend!r}; valid: {list(BACKENDS)}")
         return self
@@ -145,6 +153,7 @@ class Plan:
     qstep: float               # encoder resolution, rad (0: exact)
     noise_std: float
     oracle: bool
+    hold_reference: bool = True
 
     @property
     def num_log_rows(self) -> int:
@@ -190,7 +199,8 @@ def make_plan(robot: Robot, controller: Controller, options: SimulationOptions) 
                 log_every=int(options.log_every), error_bound=float(options.error_bound),
                 qstep=options.sensor.quantization_step or 0.0,
                 noise_std=float(options.sensor.noise_std_rad),
-                oracle=isinstance(controller, OracleController))
+                oracle=isinstance(controller, OracleController),
+                hold_reference=bool(options.hold_reference))
 
 
 def initial_conditions(plan: Plan, controllers, options_list):
@@ -337,9 +347,12 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
         np.maximum(stream[:, 6 + n:], np.abs(tau_a), out=stream[:, 6 + n:])
 
     start = time.perf_counter()
+    hold = bool(m) and plan.hold_reference
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
             i = 2 * k
+            # grid indices of the controller's stages 1, 2–3, 4 (the sample instant if held)
+            i1, i23, i4 = (i - 2 * (k % m),) * 3 if hold else (i, i + 1, i + 2)
             if m:
                 if k % m == 0:
                     qm, vm = measure(k // m, q, v)
@@ -351,7 +364,7 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
                             z = np.asarray(z_post, float)
                             zd1 = ctrl(i, qm, vm, z)[1]
                 else:
-                    zd1 = ctrl(i, qm, vm, z)[1]
+                    zd1 = ctrl(i1, qm, vm, z)[1]
             else:
                 qm, vm = q, v
                 tc, zd1 = ctrl(i, q, v, z)
@@ -366,21 +379,21 @@ def integrate_numpy(plan: Plan, ctrl, plant, q, v, z, noise: MeasurementNoise | 
             v1 = v
             q2, v2, z2 = q + 0.5 * h * v1, v + 0.5 * h * a1, z + 0.5 * h * zd1
             if m:
-                zd2 = ctrl(i + 1, qm, vm, z2)[1]
+                zd2 = ctrl(i23, qm, vm, z2)[1]
             else:
                 t2, zd2 = ctrl(i + 1, q2, v2, z2)
                 tau_a = np.minimum(np.maximum(t2, -limit), limit)
             a2 = plant(q2, v2, tau_a)
             q3, v3, z3 = q + 0.5 * h * v2, v + 0.5 * h * a2, z + 0.5 * h * zd2
             if m:
-                zd3 = ctrl(i + 1, qm, vm, z3)[1]
+                zd3 = ctrl(i23, qm, vm, z3)[1]
             else:
                 t3, zd3 = ctrl(i + 1, q3, v3, z3)
                 tau_a = np.minimum(np.maximum(t3, -limit), limit)
             a3 = plant(q3, v3, tau_a)
             q4, v4, z4 = q + h * v3, v + h * a3, z + h * zd3
             if m:
-                zd4 = ctrl(i + 2, qm, vm, z4)[1]
+                zd4 = ctrl(i4, qm, vm, z4)[1]
             else:
                 t4, zd4 = ctrl(i + 2, q4, v4, z4)
                 tau_a = np.minimum(np.maximum(t4, -limit), limit)

@@ -180,6 +180,7 @@ class Recorder(Controller):
         self.trajectory = trajectory
         self.kp = np.asarray(kp)
         self.calls: list[np.ndarray] = []
+        self.times: list[float] = []
 
     @property
     def state_size(self):
@@ -190,6 +191,7 @@ class Recorder(Controller):
 
     def evaluate(self, ref, q_meas, z):
         self.calls.append(np.array(q_meas, copy=True))
+        self.times.append(float(ref.t))
         return self.kp * (ref.q - q_meas), np.array(q_meas, copy=True)
 
 
@@ -224,14 +226,34 @@ def test_sampled_measurement_is_quantized_noisy_delayed_and_held(arm, delay):
                                rtol=1e-12, atol=1e-16)
 
 
+@pytest.mark.parametrize("hold", [True, False])
+def test_reference_is_sampled_with_the_measurement(arm, hold):
+    """hold_reference=True: all 8 evaluations of a 500 Hz period (m = 2) see the reference of
+    the sample instant t_j; False: they see the RK4 stage times t_k, t_k + h/2 (twice), t_k + h."""
+    c = Recorder(arm[2])
+    simulate(arm[0], c, SimulationOptions(duration=0.02, sensor=SensorModel(sample_rate_hz=500.0),
+                                          hold_reference=hold))
+    times = np.array(c.times[:-1]).reshape(10, 2, 4)       # sample, step, stage
+    t_j = 2e-3 * np.arange(10)
+    if hold:
+        np.testing.assert_allclose(times, np.broadcast_to(t_j[:, None, None], times.shape),
+                                   atol=1e-15)
+    else:
+        stage = np.array([0.0, 0.5e-3, 0.5e-3, 1e-3])
+        want = t_j[:, None, None] + 1e-3 * np.arange(2)[None, :, None] + stage[None, None, :]
+        np.testing.assert_allclose(times, want, atol=1e-15)
+
+
 @needs_numba
-def test_sampled_backends_agree(arm):
+@pytest.mark.parametrize("hold", [True, False])
+def test_sampled_backends_agree(arm, hold):
     """Sampled mode (500 Hz, dt = 1 ms → m = 2, 2^16 counts, noise 2e-4 rad, delay 1): the
     compiled kernel and the numpy backend give the same 2 s run (to 1e-10 rad)."""
     robot = arm[0]
     sensor = SensorModel(sample_rate_hz=500.0, encoder_counts_per_rev=2 ** 16,
                          noise_std_rad=2e-4, delay_samples=1, seed=3)
-    opts = SimulationOptions(duration=2.0, q0_offset=(0.05, 0.0), sensor=sensor)
+    opts = SimulationOptions(duration=2.0, q0_offset=(0.05, 0.0), sensor=sensor,
+                             hold_reference=hold)
     a = simulate(robot, adaptive(arm), replace(opts, backend="numba"))
     b = simulate(robot, adaptive(arm), replace(opts, backend="numpy"))
     for name in ("q", "v", "controller_state", "tau_cmd", "theta_hat"):
@@ -241,11 +263,17 @@ def test_sampled_backends_agree(arm):
 
 @needs_numba
 def test_sampling_at_1khz_costs_little_tracking(arm):
-    """The recommended gains under a 1 kHz ZOH and a 16-bit encoder still settle: 6 s run,
-    max error over the last 2 s below 2e-3 rad (continuous time: ≈ 6e-4 at 6 s)."""
+    """Recommended gains, 6 s, 1 kHz ZOH with a 16-bit encoder: the digital-controller model
+    (reference held with the measurement) settles like continuous time (2.839 s, final error
+    6.3e-4 vs 6.0e-4 rad); holding only the measurement biases the filter (final error
+    1.8e-3 rad, not settled) — the figures quoted in the docstring of AdaptiveOFT."""
     sensor = SensorModel(sample_rate_hz=1000.0, encoder_counts_per_rev=2 ** 16)
-    r = simulate(arm[0], adaptive(arm), SimulationOptions(duration=6.0, sensor=sensor))
-    assert r.status == "ok" and r.metrics()["final_error_rad"] < 2e-3
+    held = simulate(arm[0], adaptive(arm), SimulationOptions(duration=6.0, sensor=sensor)).metrics()
+    mixed = simulate(arm[0], adaptive(arm), SimulationOptions(
+        duration=6.0, sensor=sensor, hold_reference=False)).metrics()
+    assert held["status"] == "ok" and held["final_error_rad"] < 7e-4
+    assert held["settling_time_s"] == pytest.approx(2.839, abs=0.01)
+    assert mixed["final_error_rad"] > 1.5e-3 and mixed["settling_time_s"] is None
 
 
 # --- oracle controllers ----------------------------------------------------------------------

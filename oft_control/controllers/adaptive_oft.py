@@ -8,9 +8,12 @@ with q̃ = q_d − q_meas. Controller state (x_c, z) ∈ ℝⁿ⁺ᵖ; no veloci
 In continuous-time simulation the state is integrated with the plant (RK4, evaluated at every
 stage). In sampled-data mode (`SensorModel(sample_rate_hz=f_s)`) τ is computed at each sample
 instant t_j from the held reading y_j and held (ZOH) for T_s = 1/f_s, while (x_c, z) is
-integrated over [t_j, t_j + T_s) by the same RK4 substeps (T_s/m each) with q_meas = y_j held
-and q_d, Y_d, Ẏ_d still varying: the exact flow of the controller ODE for a held input, up to
-RK4 error — not a forward-Euler or Tustin discretisation.
+integrated over [t_j, t_j + T_s) by the same RK4 substeps (T_s/m each) with q_meas = y_j and,
+by default (`SimulationOptions.hold_reference`), q_d, Y_d, Ẏ_d of t_j held: the flow of the
+controller ODE under zero-order-held inputs (a ZOH discretisation, up to RK4 error), not
+forward Euler or Tustin. Holding only y_j while q_d keeps moving (hold_reference=False) feeds
+the filter a sawtooth q̃ and biases ϑ by ≈ −B q̇ T_s/2; at 1 kHz on the two-link arm that
+raises the final error from 4.8e-4 to 2.1e-3 rad.
 """
 
 from __future__ import annotations

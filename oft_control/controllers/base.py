@@ -8,8 +8,9 @@ commanded torque and ż. The plant's velocity is not an argument anywhere, so an
 controller cannot read it; controllers that need it derive from `OracleController`.
 
 Sampled data (`oft_control.sensing`): the simulator calls `evaluate` at every RK4 stage as in
-continuous time, but with q_meas (and, for oracles, v) held at the last sample reading; the τ
-of the sample instant is held (ZOH) and the ż of every stage integrates z over the period.
+continuous time, but with q_meas (and, for oracles, v) held at the last sample reading and, by
+default, the reference sample of that instant (`SimulationOptions.hold_reference`); the τ of
+the sample instant is held (ZOH) and the ż of every stage integrates z over the period.
 A controller whose law is itself discrete (e.g. a finite-difference PD) keeps its memory in z
 and says in its docstring how it maps onto this.
 
@@ -137,14 +138,14 @@ class OracleController(Controller):
 
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n)."""
-    if matrix.ndim == 2:                     # one matrix (shared by a batch): one BLAS call
-        return vector @ matrix.T
+    """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n).
+
+    Written as a stacked matmul on purpose: a batch (B, p) then runs B times the same inner
+    product as one member, so a batch member equals its single run bit for bit.
+    """
     return (matrix @ vector[..., None])[..., 0]
 
 
 def tmatvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """matrixᵀ @ vector over leading axes: (…, n, p) × (…, n) → (…, p)."""
-    if matrix.ndim == 2:
-        return vector @ matrix
     return (vector[..., None, :] @ matrix)[..., 0, :]
