@@ -412,10 +412,10 @@ def integrate(plan, controllers, robot, q, v, z, seeds, raw, threads: int = 1,
                 NOISE[:] = noise.values
             if stage(k, 0, ci, f, a) == 0 or k == steps:
                 break
-            if nb == 1:
-                for s in (1, 2, 3):
-                    a = aba(model, data, q1, v1, t1, world)
-                    stage(k, s, ci, f, a)
+            if nb == 1:                     # unrolled: this loop is the whole cost of a run
+                stage(k, 1, ci, f, aba(model, data, q1, v1, t1, world))
+                stage(k, 2, ci, f, aba(model, data, q1, v1, t1, world))
+                stage(k, 3, ci, f, aba(model, data, q1, v1, t1, world))
                 a = aba(model, data, q1, v1, t1, world)
             else:
                 for s in (1, 2, 3):
