@@ -396,3 +396,14 @@ def test_without_numba_auto_falls_back_to_numpy(arm, monkeypatch):
     assert r.config["simulation"]["backend"] == "numpy"
     with pytest.raises(ConfigError, match="numba is not installed"):
         simulate(arm[0], adaptive(arm), SimulationOptions(duration=0.01, backend="numba"))
+
+
+@needs_numba
+def test_kernel_work_row_layout_matches_its_python_twin():
+    """The compiled kernel's work-row offsets equal the Python ones used to fill and read it."""
+    from oft_control import kernels
+    for n, nz, p, d in [(2, 7, 5, 0), (6, 42, 36, 2), (7, 7, 43, 1)]:
+        py = kernels._offsets_w(n, nz, p, d)
+        names = ["q", "v", "z", "zs", "tc", "a", "zd", "qm", "hist", "e", "tf", "te", "th", "tx",
+                 "alive", "last", "nrow"]
+        assert tuple(py[k] for k in names) == tuple(kernels._wofs(n, nz, p, d))
