@@ -57,6 +57,11 @@ def test_members_equal_their_single_runs(arm, backend):
             tol = 0 if backend == "numba" else 1e-12
             np.testing.assert_allclose(getattr(got, name), getattr(alone, name), rtol=0, atol=tol,
                                        err_msg=f"member {b} {name}")
+        want, got_m = compute_metrics(alone), batch.metrics[b]     # sampled-mode streaming
+        for key in ("final_error_rad", "rms_error_rad", "saturated_fraction"):
+            assert got_m[key] == pytest.approx(want[key], rel=1e-12, abs=1e-15), key
+        np.testing.assert_allclose(got_m["peak_torque_cmd_Nm"], want["peak_torque_cmd_Nm"],
+                                   rtol=1e-12)
     # the members really differ (the test would not notice a broadcast bug otherwise)
     assert np.abs(batch.member(0).q - batch.member(2).q).max() > 1e-3
 
@@ -127,11 +132,12 @@ def test_a_diverging_member_does_not_disturb_the_others(arm, backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_fixed_model_members_with_different_models(arm, backend):
     """FixedModelOFT members with θ_model = 0.7θ, 1.0θ, 1.3θ (their τ_d differ) equal their
-    single runs (1 s, to 1e-12)."""
+    single runs (1 s sampled at 500 Hz with a 2^14-count encoder, to 1e-12)."""
     robot, reg, traj, theta = arm
     ctrls = [FixedModelOFT(reg, traj, two_link_preset("recommended"), s * theta)
              for s in (0.7, 1.0, 1.3)]
-    opts = SimulationOptions(duration=1.0, q0_offset=(0.02, 0.0), backend=backend)
+    opts = SimulationOptions(duration=1.0, q0_offset=(0.02, 0.0), backend=backend,
+                             sensor=SensorModel(sample_rate_hz=500.0, encoder_counts_per_rev=2 ** 14))
     batch = simulate_batch(robot, ctrls, opts)
     for b in range(3):
         np.testing.assert_allclose(batch.member(b).tau_cmd, simulate(robot, ctrls[b], opts).tau_cmd,
