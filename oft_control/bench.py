@@ -294,7 +294,8 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
                     f"thread(s)): {batch['wall_s']:.1f} s wall "
                     f"(CPU: main {batch['cpu_s']:.1f} s + workers {batch['worker_cpu_s']:.1f} s), {batch['runs_per_s']:.1f} runs/s, "
                     f"{batch['simulated_s_per_wall_s']:.0f} simulated s per wall s; "
-                    f"1000 × 20 s projected {batch['projected_1000x20s_s']:.0f} s; "
+                    f"1000 × 20 s projected {batch['projected_1000x20s_s']:.0f} s (linear; worker start-up "
+                    f"≈ 1–2 s makes small batches over-estimate it); "
                     f"{batch['ok']} ok, median final error {batch['median_final_error_rad']:.2e} rad"]
     if ivp:
         out += ["", f"solve_ivp reference (RK45, rtol {ivp['rtol']:g}, atol {ivp['atol']:g}, "
@@ -309,7 +310,7 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
 def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int = 3,
               batch_size: int = 1000, batch_duration: float = 20.0, threads: int | None = None,
               ivp: bool = True, numpy_duration: float = 2.0, log=print,
-              workers: int | None = None) -> dict:
+              workers: int | None = None, ivp_duration: float | None = None) -> dict:
     """Run the benchmark; returns every figure (and prints progress through `log`)."""
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     rows = []
@@ -326,7 +327,7 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
     ivp_row = None
     if ivp:
         log("[bench] solve_ivp reference …")
-        ivp_row = bench_solve_ivp(duration, dt)
+        ivp_row = bench_solve_ivp(ivp_duration or duration, dt)
     report = format_report(rows, batch, ivp_row, load)
     return {"rows": rows, "batch": batch, "solve_ivp": ivp_row, "load_average": load,
             "report": report}

@@ -143,7 +143,7 @@ def add_bench_parser(sub) -> None:
                    help="processes sharing the batch (default: all CPUs)")
     p.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
     p.add_argument("--quick", action="store_true",
-                   help="small settings: 1 rep, batch of 100 × 5 s")
+                   help="small settings: 1 rep, batch of 100 × 5 s, solve_ivp over 5 s")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help="also write every figure as JSON")
     p.set_defaults(func=cmd_bench)
@@ -169,7 +169,7 @@ def cmd_bench(args) -> int:
               "(export OMP_WAIT_POLICY=PASSIVE before starting Python)", file=sys.stderr)
     figures = run_bench(robots, duration=args.duration, reps=reps, batch_size=size,
                         batch_duration=bdur, threads=args.threads, workers=args.workers,
-                        ivp=not args.no_ivp,
+                        ivp=not args.no_ivp, ivp_duration=5.0 if args.quick else None,
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(figures["report"])
     if args.json:
