@@ -7,6 +7,13 @@ trajectory, Y_d, Ẏ_d, τ_d) is computed once by `reference(t)` on the simulato
 commanded torque and ż. The plant's velocity is not an argument anywhere, so an output-feedback
 controller cannot read it; controllers that need it derive from `OracleController`.
 
+Sampled data (`oft_control.sensing`): the simulator calls `evaluate` at every RK4 stage as in
+continuous time, but with q_meas (and, for oracles, v) held at the last sample reading and, by
+default, the reference sample of that instant (`SimulationOptions.hold_reference`); the τ of
+the sample instant is held (ZOH) and the ż of every stage integrates z over the period.
+A controller whose law is itself discrete (e.g. a finite-difference PD) keeps its memory in z
+and says in its docstring how it maps onto this.
+
 Batching: q_meas of shape (B, n) and z of shape (B, state_size) are accepted by the controllers
 of this package (a reference sample broadcasts over the batch).
 """
@@ -82,6 +89,15 @@ class Controller(ABC):
                  z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(τ_cmd in N·m, ż) at one reference sample."""
 
+    def post_sample(self, ref: ReferenceSample, q_meas: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Sampled-data mode only: the state to integrate from after the sample instant.
+
+        Called at each sample instant t_j after τ_j = evaluate(ref_j, y_j, z)[0] has been
+        computed (and held); a discrete-time memory such as the previous reading of a
+        finite-difference PD is stored here (z ← f(y_j, z)). The default keeps z.
+        """
+        return z
+
     def parameter_estimate(self, ref: ReferenceSample, q_meas: np.ndarray,
                            z: np.ndarray) -> np.ndarray | None:
         """θ̂ for adaptive controllers (any leading batch/time axes), None otherwise."""
@@ -122,7 +138,11 @@ class OracleController(Controller):
 
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n)."""
+    """matrix @ vector over leading axes: (…, n, p) × (…, p) → (…, n).
+
+    Written as a stacked matmul on purpose: a batch (B, p) then runs B times the same inner
+    product as one member, so a batch member equals its single run bit for bit.
+    """
     return (matrix @ vector[..., None])[..., 0]
 
 
