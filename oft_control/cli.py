@@ -300,8 +300,6 @@ def cmd_check(args) -> int:
     return 0 if report.passed else 1
 
 
-
-
 def add_bench_parser(sub) -> None:
     """``oft bench``: the speed benchmark of issue 6 (prints a Markdown table)."""
     p = sub.add_parser("bench", help="speed benchmark: single runs, batches, solve_ivp ratio",
