@@ -80,9 +80,8 @@ def simulate(robot: Robot, controller: Controller, options: SimulationOptions | 
         config: extra entries stored in the result's configuration.
     """
     options = (options or SimulationOptions()).validated(robot.nv)
-    if isinstance(controller, OracleController):
-        raise ConfigError(f"{controller.name} needs the true velocity; simulate() runs "
-                          f"output-feedback controllers only")
+    # Oracle controllers (typed as such) are the only ones handed the true velocity.
+    oracle = isinstance(controller, OracleController)
     if controller.num_joints != robot.nv:
         raise ConfigError(f"controller is for {controller.num_joints} joints; {robot.name} "
                           f"has {robot.nv}")
@@ -109,7 +108,8 @@ def simulate(robot: Robot, controller: Controller, options: SimulationOptions | 
     log_tau_a = np.empty((steps + 1, n))
 
     def field(i, q, v, z):
-        tau, z_dot = controller.evaluate(rows[i], q, z)
+        tau, z_dot = (controller.evaluate_with_velocity(rows[i], q, v, z) if oracle
+                      else controller.evaluate(rows[i], q, z))
         tau_a = np.clip(tau, -limit, limit)
         return aba(model, data, q, v, tau_a), z_dot, tau, tau_a
 

@@ -2,7 +2,24 @@
 
 from .adaptive_oft import AdaptiveOFT, FixedModelOFT, OFTFeedback
 from .base import Controller, OracleController, ReferenceSample
+from .baseline_gains import (ComputedTorqueGains, GainSet, LinearFilterGains, PDGains,
+                             SlotineLiGains)
 from .gains import TWO_LINK_PRESETS, OFTGains, two_link_preset
+from .lf_adaptive_ofb import LinearFilterAdaptiveOFB
+from .oracle import ComputedTorqueOracle, SlotineLiOracle, slotine_li_regressor
+from .pd_fd import PDFiniteDifference, PDFiniteDifferenceGravity
+from .sampled import DiscreteStateController
+
+CONTROLLER_CLASSES: dict[str, type[Controller]] = {
+    cls.name: cls for cls in (AdaptiveOFT, FixedModelOFT, LinearFilterAdaptiveOFB,
+                              PDFiniteDifference, PDFiniteDifferenceGravity,
+                              ComputedTorqueOracle, SlotineLiOracle)
+}
+"""Every controller by its registered name (``adaptive_oft``, ``pd_fd``, …)."""
 
 __all__ = ["AdaptiveOFT", "FixedModelOFT", "OFTFeedback", "Controller", "OracleController",
-           "ReferenceSample", "OFTGains", "TWO_LINK_PRESETS", "two_link_preset"]
+           "ReferenceSample", "OFTGains", "TWO_LINK_PRESETS", "two_link_preset",
+           "GainSet", "PDGains", "LinearFilterGains", "ComputedTorqueGains", "SlotineLiGains",
+           "LinearFilterAdaptiveOFB", "ComputedTorqueOracle", "SlotineLiOracle",
+           "slotine_li_regressor", "PDFiniteDifference", "PDFiniteDifferenceGravity",
+           "DiscreteStateController", "CONTROLLER_CLASSES"]

@@ -1,0 +1,112 @@
+"""PD control with a finite-difference velocity estimate (MATH.md §6), with or without a
+desired-gravity feedforward.
+
+Sampled law (period T_s, zero-order hold of τ), state z = p ∈ ℝⁿ (rad) = the previous sample:
+
+    v̂_k = (q_k − p_k)/T_s,    τ_k = K_p (q_d,k − q_k) + K_d (q̇_d,k − v̂_k) [+ ĝ(q_d,k)],
+    p_{k+1} = q_k  (`sample_update`),   p_0 = q_0  (so v̂_0 = 0).
+
+ĝ(q_d) = Y(q_d, 0, 0) θ_model is the gravity of the controller's fixed model. With encoder
+quantization every count step of q_k becomes a torque spike K_d·(2π/counts)/T_s.
+
+Discretisation: the state is discrete (`DiscreteStateController`); the sampled simulator must
+call `sample_update` at each sample instant instead of integrating ż. In continuous time the
+ż returned by `evaluate` is used: ṗ = (q − p)/T_s, so v̂ = (q − p)/T_s is the dirty
+derivative s/(1 + T_s s) applied to q — the continuous-time limit of the finite difference
+(a first-order lag of time constant T_s). This form is also exact under forward Euler at f_s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..regressor import Regressor
+from ..trajectory import MultiSineTrajectory
+from .base import ReferenceSample, matvec
+from .baseline_gains import PDGains
+from .sampled import DiscreteStateController
+
+
+class PDFiniteDifference(DiscreteStateController):
+    """PD with finite-difference velocity, τ = K_p q̃ + K_d (q̇_d − v̂).
+
+    Args:
+        trajectory: the desired trajectory q_d(t).
+        gains: `PDGains` (stiffness K_p in N·m/rad, damping K_d in N·m·s/rad, per joint).
+        sample_period: T_s of the finite difference, s (1/f_s of the sampled controller).
+    """
+
+    name = "pd_fd"
+
+    def __init__(self, trajectory: MultiSineTrajectory, gains: PDGains,
+                 sample_period: float) -> None:
+        self.trajectory = trajectory
+        self.gains = gains.validated(trajectory.num_joints, None)
+        if not (np.isfinite(sample_period) and sample_period > 0):
+            raise ConfigError(f"sample_period = {sample_period!r} s must be a finite number > 0")
+        self.sample_period = float(sample_period)
+
+    @property
+    def state_size(self) -> int:
+        return self.num_joints
+
+    def initial_state(self, ref0, q_meas0):
+        return np.array(q_meas0, dtype=float, copy=True)
+
+    def _feedforward(self, ref: ReferenceSample):
+        return 0.0
+
+    def evaluate(self, ref, q_meas, z):
+        v_hat = (q_meas - z) / self.sample_period
+        tau = (self.gains.stiffness * (ref.q - q_meas) + self.gains.damping * (ref.qd - v_hat)
+               + self._feedforward(ref))
+        return tau, v_hat
+
+    def sample_update(self, ref, q_meas, z):
+        return np.array(q_meas, dtype=float, copy=True)
+
+    def velocity_estimate(self, q_meas, z) -> np.ndarray:
+        """v̂ = (q − p)/T_s, rad/s."""
+        return (q_meas - z) / self.sample_period
+
+    def config(self) -> dict:
+        return {"name": self.name, "gains": self.gains.to_dict(),
+                "sample_period_s": self.sample_period}
+
+
+class PDFiniteDifferenceGravity(PDFiniteDifference):
+    """`PDFiniteDifference` plus the desired-gravity feedforward ĝ(q_d) = Y(q_d, 0, 0) θ_model.
+
+    Args:
+        regressor: Y (only Y(q, 0, 0) is used: the gravity part).
+        trajectory, gains, sample_period: as for `PDFiniteDifference`.
+        theta_model: the controller's fixed model parameters (exact or deliberately wrong).
+    """
+
+    name = "pd_fd_gravity"
+
+    def __init__(self, regressor: Regressor, trajectory: MultiSineTrajectory, gains: PDGains,
+                 sample_period: float, theta_model) -> None:
+        super().__init__(trajectory, gains, sample_period)
+        if trajectory.num_joints != regressor.num_joints:
+            raise ConfigError(f"trajectory {trajectory.name!r} has {trajectory.num_joints} joints; "
+                              f"the regressor {regressor.num_joints}")
+        self.regressor = regressor
+        self.theta_model = np.asarray(theta_model, dtype=float)
+        if self.theta_model.shape != (regressor.num_parameters,):
+            raise ConfigError(f"theta_model has shape {self.theta_model.shape}; the regressor "
+                              f"has {regressor.num_parameters} parameters")
+
+    def reference(self, t) -> ReferenceSample:
+        r = super().reference(t)
+        zero = np.zeros_like(r.q)
+        gravity = matvec(self.regressor.matrix(r.q, zero, zero), self.theta_model)
+        return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, torque=gravity)
+
+    def _feedforward(self, ref):
+        return ref.torque
+
+    def config(self) -> dict:
+        return {**super().config(), "theta_model": self.theta_model.tolist(),
+                "regressor": type(self.regressor).__name__}
