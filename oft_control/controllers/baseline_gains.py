@@ -127,8 +127,8 @@ class LinearFilterGains(GainSet):
         """k = 4√(σK_σ), Γ = 10 × the OFT law's Γ.
 
         On the two-link arm (recommended OFT gains: k = (98, 40)) this was the best of a small
-        grid (k ∈ {1, 2, 4, 6}·√(σK_σ), Γ ∈ {1, 10}·Γ_OFT; T1, θ̂(0) = 0.8θ, 10 s, continuous
-        time): final error ≈ 2e-3 rad with peak torques ≈ (86, 8) N·m. k = √(σK_σ) drifts to
+        grid (k ∈ {(25, 10), (50, 20), (100, 40), (150, 50)}, Γ ∈ {1, 10}·Γ_OFT; T1,
+        θ̂(0) = 0.8θ, 10 s, continuous time, no torque limit): final error ≈ 2e-3 rad with peak torques ≈ (86, 8) N·m. k = √(σK_σ) drifts to
         ≈ 1 rad (its low-frequency stiffness ≈ k cannot hold the 20 % gravity error).
         """
         return cls(feedback_gain=4.0 * np.sqrt(_small_error_stiffness(oft)),
