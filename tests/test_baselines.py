@@ -203,13 +203,18 @@ def _sampled_supported() -> bool:
 @pytest.mark.skipif(not _sampled_supported(), reason="the simulator has no sampled mode yet "
                     "(SimulationOptions.sensor comes with the speed branch)")
 def test_pd_fd_gravity_sampled_closed_loop(arm):
-    """1 kHz, 16-bit encoder, exact gravity model: PD tracks T1 to within 0.05 rad (4 s) and its
-    velocity estimate is the finite difference of the logged samples (sample_update is applied)."""
+    """1 kHz, 16-bit encoder, exact gravity model: PD tracks T1 to within 0.05 rad (4 s), and the
+    held torque uses the true finite difference (y_k − y_{k−1})/T_s of the quantized samples
+    (this needs the simulator to apply `sample_update` at sample instants)."""
     robot, reg, traj, theta = arm
-    ctrl = PDFiniteDifferenceGravity(reg, traj, PDGains.from_oft(OFT), 1e-3, theta)
+    gains = PDGains.from_oft(OFT)
+    ctrl = PDFiniteDifferenceGravity(reg, traj, gains, 1e-3, theta)
     sensor = SensorModel(sample_rate_hz=1000, encoder_counts_per_rev=2 ** 16)
-    r = simulate(robot, ctrl, SimulationOptions(duration=4.0, sensor=sensor), reg)
+    r = simulate(robot, ctrl, SimulationOptions(duration=4.0, dt=1e-3, sensor=sensor), reg)
     assert r.status == "ok"
     assert np.abs(r.tracking_error).max() < 0.05
-    p = r.controller_state                         # p_k = q_{k−1} (quantized) at each sample
-    assert np.allclose(p[2:], sensor.quantize(r.q[1:-1]), atol=1e-12)
+    y = sensor.quantize(r.q)
+    ref = ctrl.reference(r.t)
+    expected = (gains.stiffness * (ref.q - y)[1:]
+                + gains.damping * (ref.qd[1:] - (y[1:] - y[:-1]) / 1e-3) + ref.torque[1:])
+    assert np.allclose(r.tau_cmd[1:], expected, atol=1e-9)

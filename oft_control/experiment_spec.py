@@ -1,0 +1,624 @@
+"""Experiment files (TOML) read into typed dataclasses, expanded into runs, and runs built.
+
+An experiment is one robot and trajectory, a list of controllers, a sensor model, a model
+perturbation, and optionally a sweep grid and/or a Monte Carlo count::
+
+    [experiment]                     name, description, seed, output, workers
+    [robot]                          name, torque_limit
+    [trajectory]                     name
+    [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
+    [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
+    [perturbation]                   payload_mass_kg, payload_com_m, parameter_error_pct
+    [[controllers]]                  name, label, preset, model_scale, [gains], [gain_scale]
+    [sweep]                          "dotted.key" = [value, value, …]   (grid: cross product)
+    [monte_carlo]                    runs
+
+Every key is checked before any run starts: unknown keys, wrong types, unknown controllers,
+gains of the wrong length and infeasible trajectories are reported with the file, the key and
+what is expected (`ConfigError`).
+
+Runs are numbered ``index = (point · runs + sample) · len(controllers) + controller``. The
+random draws of a run (parameter errors, measurement noise) come from
+``SeedSequence(seed, spawn_key=(sample,))``: they depend only on the experiment seed and the
+absolute Monte Carlo sample index, so any run can be re-run alone, and all controllers of one
+sample see the same plant and the same noise (common random numbers).
+
+θ̂(0), fixed models and gravity feedforwards are ``model_scale · θ_nominal`` (default
+``simulation.theta0_scale``), where θ_nominal are the parameters of the robot *as loaded*; the
+plant is that robot with the perturbation applied (so a payload is unknown to every model).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import itertools
+import json
+import logging
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controllers import (CONTROLLER_CLASSES, AdaptiveOFT, ComputedTorqueGains,
+                          ComputedTorqueOracle, FixedModelOFT, LinearFilterAdaptiveOFB,
+                          LinearFilterGains, OFTGains, PDFiniteDifference,
+                          PDFiniteDifferenceGravity, PDGains, SlotineLiGains, SlotineLiOracle)
+from .controllers.base import Controller
+from .controllers.baseline_gains import oft_field_sizes
+from .controllers.sampled import DiscreteStateController
+from .errors import ConfigError
+from .feasibility import check_feasibility
+from .regressor import Regressor
+from .robot import Robot
+from .scenarios import RunSpec, build_run
+from .sensing import SensorModel
+from .simulation import SimulationOptions
+
+log = logging.getLogger(__name__)
+
+# --- typed sections ---------------------------------------------------------------------------
+# Field kinds: "str", "int", "float", "bool", "floats" (list of numbers), "number_or_floats",
+# "table" (free table checked later). Optional fields default to None (TOML has no null).
+
+
+def _f(kind: str, default: Any = None, doc: str = ""):
+    return field(default=default, metadata={"kind": kind, "doc": doc})
+
+
+@dataclass(frozen=True)
+class ExperimentSection:
+    """``[experiment]``: name (folder name), description, seed, output folder, local workers."""
+
+    name: str = _f("str", "experiment")
+    description: str = _f("str", "")
+    seed: int = _f("int", 0)
+    output: str | None = _f("str")
+    workers: int = _f("int", 1)
+
+
+@dataclass(frozen=True)
+class RobotSection:
+    """``[robot]``: a loadable robot name or URDF path; torque limits τ_max per joint, N·m."""
+
+    name: str = _f("str", "two_link")
+    torque_limit: tuple[float, ...] | None = _f("floats")
+
+
+@dataclass(frozen=True)
+class TrajectorySection:
+    """``[trajectory]``: the desired trajectory's name (None: the robot's default)."""
+
+    name: str | None = _f("str")
+
+
+@dataclass(frozen=True)
+class SimulationSection:
+    """``[simulation]``: duration (s), RK4 step dt (s), q(0) − q_d(0) (rad), θ̂(0) = scale·θ."""
+
+    duration: float = _f("float", 20.0)
+    dt: float = _f("float", 1e-3)
+    q0_offset: tuple[float, ...] | None = _f("floats")
+    theta0_scale: float = _f("float", 0.8)
+    error_bound: float = _f("float", math.pi)
+
+
+@dataclass(frozen=True)
+class SensorSection:
+    """``[sensor]``: the `SensorModel` without its seed (the seed is a run's child seed)."""
+
+    sample_rate_hz: float | None = _f("float")
+    encoder_counts_per_rev: int | None = _f("int")
+    noise_std_rad: float = _f("float", 0.0)
+    delay_samples: int = _f("int", 0)
+
+
+@dataclass(frozen=True)
+class PerturbationSection:
+    """``[perturbation]``: how the plant differs from the robot as loaded.
+
+    payload_mass_kg: a point mass on the last link, kg; payload_com_m: its position in the
+    last link's joint frame, m; parameter_error_pct: each link's mass, centre-of-mass
+    coordinates and inertia entries (about the centre of mass) scaled by 1 + U(−x, x)/100.
+    """
+
+    payload_mass_kg: float = _f("float", 0.0)
+    payload_com_m: tuple[float, ...] = _f("floats", (0.0, 0.0, 0.0))
+    parameter_error_pct: float = _f("float", 0.0)
+
+
+@dataclass(frozen=True)
+class ControllerSection:
+    """``[[controllers]]``: name (registered), label (unique; default the name), preset (OFT
+    gain preset), model_scale (θ̂(0) or fixed model = scale · θ_nominal), gains (absolute
+    values by name), gain_scale (factors by gain name)."""
+
+    name: str = _f("str", "")
+    label: str | None = _f("str")
+    preset: str | None = _f("str")
+    model_scale: float | None = _f("float")
+    gains: dict = _f("table", None)
+    gain_scale: dict = _f("table", None)
+
+
+@dataclass(frozen=True)
+class MonteCarloSection:
+    """``[monte_carlo]``: number of samples (each with its own child seed)."""
+
+    runs: int = _f("int", 1)
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """A whole experiment file, typed. `sweep` maps dotted keys to their grid values."""
+
+    experiment: ExperimentSection
+    robot: RobotSection
+    trajectory: TrajectorySection
+    simulation: SimulationSection
+    sensor: SensorSection
+    perturbation: PerturbationSection
+    controllers: tuple[ControllerSection, ...]
+    sweep: dict
+    monte_carlo: MonteCarloSection
+    source: str = "<experiment>"
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+
+
+SECTIONS: dict[str, type] = {
+    "experiment": ExperimentSection, "robot": RobotSection, "trajectory": TrajectorySection,
+    "simulation": SimulationSection, "sensor": SensorSection,
+    "perturbation": PerturbationSection, "monte_carlo": MonteCarloSection,
+}
+"""Single-table sections and their dataclasses (``controllers`` and ``sweep`` are special)."""
+
+GAIN_SIZES: dict[str, dict[str, str]] = {
+    "adaptive_oft": oft_field_sizes(), "oft_fixed_model": oft_field_sizes(),
+    "lf_adaptive_ofb": LinearFilterGains.field_sizes(), "pd_fd": PDGains.field_sizes(),
+    "pd_fd_gravity": PDGains.field_sizes(),
+    "computed_torque_oracle": ComputedTorqueGains.field_sizes(),
+    "slotine_li_oracle": SlotineLiGains.field_sizes(),
+}
+"""Gain names of each controller and their sizes (joint / parameter / scalar)."""
+
+_OFT_NAMES = ("adaptive_oft", "oft_fixed_model")
+
+_KIND_TEXT = {"str": "a string", "int": "a whole number", "float": "a number",
+              "floats": "a list of numbers", "number_or_floats": "a number or a list of numbers",
+              "table": "a table"}
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _convert(value, kind: str, where: str):
+    """Check one TOML value against a field kind; return the typed value or raise."""
+    def bad():
+        return ConfigError(f"{where}: expected {_KIND_TEXT[kind]}, got {value!r} "
+                           f"({type(value).__name__})")
+    if kind == "str":
+        if not isinstance(value, str):
+            raise bad()
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad()
+        return value
+    if kind == "float":
+        if not _is_number(value) or not math.isfinite(value):
+            raise bad()
+        return float(value)
+    if kind == "floats":
+        if not isinstance(value, list) or not value or not all(
+                _is_number(v) and math.isfinite(v) for v in value):
+            raise bad()
+        return tuple(float(v) for v in value)
+    if kind == "number_or_floats":
+        if _is_number(value) and math.isfinite(value):
+            return float(value)
+        return list(_convert(value, "floats", where))
+    if kind == "table":
+        if not isinstance(value, dict):
+            raise bad()
+        return dict(value)
+    raise AssertionError(kind)
+
+
+def _section(cls, table, where: str):
+    """Build a section dataclass from a TOML table, rejecting unknown keys and wrong types."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: expected a table, got {table!r}")
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r}; valid keys: {sorted(names)}")
+    values = {k: _convert(v, names[k].metadata["kind"], f"{where}.{k}") for k, v in table.items()}
+    return cls(**values)
+
+
+def _controller_section(table, where: str) -> ControllerSection:
+    c = _section(ControllerSection, table, where)
+    if c.name not in CONTROLLER_CLASSES:
+        raise ConfigError(f"{where}.name = {c.name!r}: unknown controller; valid: "
+                          f"{sorted(CONTROLLER_CLASSES)}")
+    sizes = GAIN_SIZES[c.name]
+    for group in ("gains", "gain_scale"):
+        table_g = getattr(c, group) or {}
+        for key, value in table_g.items():
+            if key not in sizes:
+                raise ConfigError(f"{where}.{group}.{key}: unknown gain of {c.name}; valid: "
+                                  f"{sorted(sizes)}")
+            kind = "float" if group == "gain_scale" else (
+                "float" if sizes[key] == "scalar" else "number_or_floats")
+            table_g[key] = _convert(value, kind, f"{where}.{group}.{key}")
+    if c.preset is not None and c.name not in _OFT_NAMES:
+        raise ConfigError(f"{where}.preset: only {list(_OFT_NAMES)} take a gain preset "
+                          f"(baseline gains derive from the OFT preset; set [gains] instead)")
+    return dataclasses.replace(c, label=c.label or c.name, gains=c.gains or {},
+                               gain_scale=c.gain_scale or {})
+
+
+def parse_experiment(data: dict, source: str = "<experiment>") -> ExperimentSpec:
+    """An `ExperimentSpec` from a parsed TOML document (``source`` names it in errors)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a TOML document (a table)")
+    known = set(SECTIONS) | {"controllers", "sweep"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key {unknown[0]!r}; valid top-level keys: "
+                          f"{sorted(known)}")
+    sections = {name: _section(cls, data.get(name, {}), f"{source}: {name}")
+                for name, cls in SECTIONS.items()}
+    ctrl_tables = data.get("controllers")
+    if not isinstance(ctrl_tables, list) or not ctrl_tables:
+        raise ConfigError(f"{source}: controllers: expected at least one [[controllers]] table "
+                          f"(valid names: {sorted(CONTROLLER_CLASSES)})")
+    controllers = tuple(_controller_section(t, f"{source}: controllers[{i}]")
+                        for i, t in enumerate(ctrl_tables))
+    labels = [c.label for c in controllers]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise ConfigError(f"{source}: controllers: label {dup[0]!r} is used twice; give each "
+                          f"[[controllers]] entry a unique label")
+    sweep = data.get("sweep", {})
+    if not isinstance(sweep, dict):
+        raise ConfigError(f"{source}: sweep: expected a table of \"dotted.key\" = [values]")
+    spec = ExperimentSpec(**sections, controllers=controllers, sweep=dict(sweep), source=source,
+                          raw=copy.deepcopy(data))
+    _check_sections(spec)
+    for key, values in sweep.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{source}: sweep.{key!r}: expected a non-empty list of values")
+        for v in values:                     # each grid value must make a valid file
+            _apply_point(spec, {key: v})
+    return spec
+
+
+def _check_sections(spec: ExperimentSpec) -> None:
+    src = spec.source
+    e, s, m = spec.experiment, spec.simulation, spec.monte_carlo
+    if e.workers < 1:
+        raise ConfigError(f"{src}: experiment.workers = {e.workers}: expected a whole number ≥ 1")
+    if m.runs < 1:
+        raise ConfigError(f"{src}: monte_carlo.runs = {m.runs}: expected a whole number ≥ 1")
+    if s.theta0_scale < 0:
+        raise ConfigError(f"{src}: simulation.theta0_scale = {s.theta0_scale}: expected ≥ 0")
+    p = spec.perturbation
+    if p.payload_mass_kg < 0:
+        raise ConfigError(f"{src}: perturbation.payload_mass_kg = {p.payload_mass_kg}: expected ≥ 0")
+    if len(p.payload_com_m) != 3:
+        raise ConfigError(f"{src}: perturbation.payload_com_m = {list(p.payload_com_m)}: "
+                          f"expected 3 numbers (x, y, z in m)")
+    if not 0 <= p.parameter_error_pct < 100:
+        raise ConfigError(f"{src}: perturbation.parameter_error_pct = {p.parameter_error_pct}: "
+                          f"expected a percentage in [0, 100)")
+    for c in spec.controllers:
+        if c.model_scale is not None and c.model_scale < 0:
+            raise ConfigError(f"{src}: controllers[{c.label}].model_scale = {c.model_scale}: "
+                              f"expected ≥ 0")
+    try:
+        sensor_model(spec.sensor, 0)
+    except ConfigError as exc:
+        raise ConfigError(f"{src}: sensor: {exc}") from None
+
+
+def load_experiment(path: str | Path) -> ExperimentSpec:
+    """Read and check an experiment file (TOML)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"experiment file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return parse_experiment(data, str(path))
+
+
+# --- sweep points -----------------------------------------------------------------------------
+
+def _substituted(spec: ExperimentSpec, point: dict) -> dict:
+    """The file's tables with the point's values written in (and no sweep table)."""
+    data = copy.deepcopy(spec.raw)
+    data.pop("sweep", None)
+    for key, value in point.items():
+        parts = key.split(".")
+        where = f"{spec.source}: sweep key {key!r}"
+        if parts[0] == "controllers":
+            if len(parts) < 3:
+                raise ConfigError(f"{where}: write controllers.<label>.<key>[.<gain>]")
+            matches = [t for t in data.get("controllers", [])
+                       if isinstance(t, dict) and t.get("label", t.get("name")) == parts[1]]
+            if not matches:
+                raise ConfigError(f"{where}: no controller with label {parts[1]!r}; labels: "
+                                  f"{[c.label for c in spec.controllers]}")
+            target, rest = matches[0], parts[2:]
+        elif parts[0] in SECTIONS and len(parts) == 2:
+            target, rest = data.setdefault(parts[0], {}), parts[1:]
+        else:
+            raise ConfigError(f"{where}: expected <section>.<key> with a section in "
+                              f"{sorted(SECTIONS)}, or controllers.<label>.<key>[.<gain>]")
+        for part in rest[:-1]:
+            target = target.setdefault(part, {})
+            if not isinstance(target, dict):
+                raise ConfigError(f"{where}: {part!r} is not a table")
+        target[rest[-1]] = value
+    return data
+
+
+def _apply_point(spec: ExperimentSpec, point: dict) -> ExperimentSpec:
+    """The spec of one grid point (checked like the file itself)."""
+    if not point:
+        return spec
+    try:
+        return parse_experiment(_substituted(spec, point), spec.source)
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (sweep point {point})") from None
+
+
+def sweep_points(spec: ExperimentSpec) -> list[dict]:
+    """The grid points, in order (the last key varies fastest); [{}] without a sweep."""
+    keys = list(spec.sweep)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(spec.sweep[k] for k in keys))]
+
+
+# --- runs -------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: plain values (picklable, JSON-ready) that `build_experiment_run` makes concrete.
+
+    Attributes:
+        index: absolute run index (see the module docstring).
+        run_id: the run's folder name, ``<index>-<label>``.
+        point_index, point: sweep grid point (its index and {dotted key: value}).
+        sample: Monte Carlo sample index; seed: its child seed (perturbation and noise).
+        label: the controller entry's label; controller: its registered name.
+        document: the experiment file's tables with the point's values substituted.
+    """
+
+    index: int
+    run_id: str
+    point_index: int
+    point: dict
+    sample: int
+    seed: int
+    label: str
+    controller: str
+    document: dict
+
+    def to_dict(self) -> dict:
+        """JSON-ready copy."""
+        return dataclasses.asdict(self)
+
+    def digest(self) -> str:
+        """A hash of everything that determines the run (compared when resuming)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def child_seed(seed: int, sample: int) -> int:
+    """The 63-bit child seed of Monte Carlo sample `sample` (absolute index)."""
+    state = np.random.SeedSequence(entropy=seed, spawn_key=(sample,)).generate_state(2, np.uint32)
+    return int(state[0]) << 31 ^ int(state[1])
+
+
+def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
+    """Every run of the experiment, in index order."""
+    runs = []
+    n_c, n_s = len(spec.controllers), spec.monte_carlo.runs
+    for p, point in enumerate(sweep_points(spec)):
+        document = _substituted(spec, point)
+        point_spec = _apply_point(spec, point)
+        for s in range(n_s):
+            seed = child_seed(spec.experiment.seed, s)
+            for c, ctrl in enumerate(point_spec.controllers):
+                index = (p * n_s + s) * n_c + c
+                runs.append(RunConfig(index=index, run_id=f"{index:05d}-{ctrl.label}",
+                                      point_index=p, point=point, sample=s, seed=seed,
+                                      label=ctrl.label, controller=ctrl.name,
+                                      document=document))
+    return runs
+
+
+def sensor_model(section: SensorSection, seed: int) -> SensorModel:
+    """The `SensorModel` of a run (its noise seed is the run's child seed)."""
+    return SensorModel(sample_rate_hz=section.sample_rate_hz,
+                       encoder_counts_per_rev=section.encoder_counts_per_rev,
+                       noise_std_rad=section.noise_std_rad, delay_samples=section.delay_samples,
+                       seed=seed % 2 ** 32)
+
+
+def simulator_has_sensor() -> bool:
+    """True when `SimulationOptions` accepts a `sensor` (the sampled-data simulator)."""
+    return any(f.name == "sensor" for f in dataclasses.fields(SimulationOptions))
+
+
+# --- building a run ---------------------------------------------------------------------------
+
+@dataclass
+class ExperimentRun:
+    """A run made concrete: plant, controller, options (what `simulate` takes)."""
+
+    config: RunConfig
+    plant: Robot
+    nominal: Robot
+    regressor: Regressor
+    controller: Controller
+    options: SimulationOptions
+    info: dict
+
+
+def perturbed_plant(robot: Robot, section: PerturbationSection,
+                    rng: np.random.Generator) -> tuple[Robot, dict]:
+    """The robot with parameter errors (drawn from `rng`) and the payload applied."""
+    import pinocchio as pin
+
+    pct = section.parameter_error_pct / 100.0
+    model = robot.model
+    pi = []
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        mass, lever, rot = inertia.mass, np.array(inertia.lever), np.array(inertia.inertia)
+        if pct > 0:
+            mass *= 1 + rng.uniform(-pct, pct)
+            lever = lever * (1 + rng.uniform(-pct, pct, 3))
+            sym = np.zeros((3, 3))
+            sym[np.triu_indices(3)] = rng.uniform(-pct, pct, 6)
+            sym = sym + np.triu(sym, 1).T
+            rot = rot * (1 + sym)
+            if np.linalg.eigvalsh(rot).min() <= 0:
+                raise ConfigError(f"perturbation.parameter_error_pct = {100 * pct:g} makes the "
+                                  f"inertia of body {model.names[j]!r} non-positive; use a "
+                                  f"smaller percentage")
+        pi.append(pin.Inertia(mass, lever, rot).toDynamicParameters())
+    pi = np.concatenate(pi)
+    if section.payload_mass_kg > 0:
+        payload = pin.Inertia(section.payload_mass_kg, np.array(section.payload_com_m, float),
+                              np.zeros((3, 3)))
+        pi[-10:] += payload.toDynamicParameters()
+    info = {"payload_mass_kg": section.payload_mass_kg,
+            "payload_com_m": list(section.payload_com_m),
+            "parameter_error_pct": section.parameter_error_pct}
+    if pct == 0 and section.payload_mass_kg == 0:
+        return robot.copy(), info
+    return robot.with_parameters(pi), info
+
+
+def _gains(ctrl: ControllerSection, base, where: str):
+    """Base gains with the file's absolute values and scale factors applied."""
+    try:
+        if ctrl.gains:
+            base = dataclasses.replace(base, **{k: (np.asarray(v, float) if isinstance(v, list)
+                                                    else v) for k, v in ctrl.gains.items()})
+        if ctrl.gain_scale:
+            base = base.scaled(**ctrl.gain_scale)
+        return base
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> ExperimentRun:
+    """Load the robot, perturb the plant, build the controller and the options of one run."""
+    spec = parse_experiment(run.document, source)
+    ctrl = next(c for c in spec.controllers if c.label == run.label)
+    where = f"{source}: controllers[{ctrl.label}]"
+    sim, rob = spec.simulation, spec.robot
+    spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
+                                       q0_offset=sim.q0_offset, duration=sim.duration,
+                                       dt=sim.dt, torque_limit=rob.torque_limit)
+    if spec.trajectory.name is not None:
+        spec_kwargs["trajectory"] = spec.trajectory.name
+    if ctrl.preset is not None:
+        spec_kwargs["preset"] = ctrl.preset
+    try:
+        built = build_run(RunSpec(**spec_kwargs))
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    nominal, regressor, trajectory = built.robot, built.regressor, built.trajectory
+    n, p = nominal.nv, regressor.num_parameters
+    oft_gains: OFTGains = built.controller.gains
+    for group in ("gains",):
+        for key, value in getattr(ctrl, group).items():
+            size = GAIN_SIZES[ctrl.name][key]
+            want = {"joint": n, "parameter": p, "scalar": 1}[size]
+            if isinstance(value, list) and len(value) != want:
+                raise ConfigError(f"{where}.gains.{key} = {value}: expected {want} values "
+                                  f"(one per {size}; {nominal.name} has {n} joints and the "
+                                  f"regressor {p} parameters) or a single number")
+    rng = np.random.default_rng(run.seed)
+    plant, info = perturbed_plant(nominal, spec.perturbation, rng)
+    if plant is not nominal:
+        try:
+            check_feasibility(plant, trajectory, sim.duration)
+        except Exception as exc:  # InfeasibleTrajectoryError
+            raise type(exc)(f"{source}: perturbed plant: {exc}") from None
+    theta_nominal = regressor.true_parameters(nominal)
+    scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
+    theta_model = scale * theta_nominal
+    sensor = sensor_model(spec.sensor, run.seed)
+    if not sensor.is_continuous and not simulator_has_sensor():
+        raise ConfigError(f"{source}: sensor.sample_rate_hz = {sensor.sample_rate_hz}: this "
+                          f"build's simulator has no sampled-data mode (SimulationOptions has "
+                          f"no 'sensor' field); remove [sensor] to run in continuous time")
+    period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else sim.dt
+    cls = CONTROLLER_CLASSES[ctrl.name]
+    try:
+        if ctrl.name in _OFT_NAMES:
+            gains = _gains(ctrl, oft_gains, where)
+            controller: Controller = cls(regressor, trajectory, gains, theta_model)
+        elif ctrl.name == "lf_adaptive_ofb":
+            controller = LinearFilterAdaptiveOFB(
+                regressor, trajectory, _gains(ctrl, LinearFilterGains.from_oft(oft_gains), where),
+                theta_model)
+        elif ctrl.name == "pd_fd":
+            controller = PDFiniteDifference(
+                trajectory, _gains(ctrl, PDGains.from_oft(oft_gains), where), period)
+        elif ctrl.name == "pd_fd_gravity":
+            controller = PDFiniteDifferenceGravity(
+                regressor, trajectory, _gains(ctrl, PDGains.from_oft(oft_gains), where), period,
+                theta_model)
+        elif ctrl.name == "computed_torque_oracle":
+            controller = ComputedTorqueOracle(
+                regressor, trajectory,
+                _gains(ctrl, ComputedTorqueGains.from_oft(oft_gains), where), theta_model)
+        else:
+            controller = SlotineLiOracle(
+                regressor, trajectory, _gains(ctrl, SlotineLiGains.from_oft(oft_gains), where),
+                theta_model)
+    except ConfigError as exc:
+        raise ConfigError(exc.args[0] if str(exc).startswith(source) else f"{where}: {exc}") from None
+    if isinstance(controller, DiscreteStateController) and sensor.is_continuous:
+        log.info("%s runs in continuous time: its finite difference becomes the dirty "
+                 "derivative with time constant %g s", ctrl.name, period)
+    opt_kwargs: dict[str, Any] = dict(duration=sim.duration, dt=sim.dt, q0_offset=sim.q0_offset,
+                                      error_bound=sim.error_bound)
+    if simulator_has_sensor():
+        opt_kwargs["sensor"] = sensor
+    try:
+        options = SimulationOptions(**opt_kwargs).validated(nominal.nv)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: simulation: {exc}") from None
+    info.update(theta_nominal=theta_nominal.tolist(), model_scale=scale,
+                sensor=sensor.to_dict(), sample_period_s=period,
+                peak_required_torque_Nm=built.peak_required_torque.tolist())
+    return ExperimentRun(run, plant, nominal, regressor, controller, options, info)
+
+
+def validate_runs(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
+    """Build the first sample of every (grid point, controller): fails before any run starts."""
+    seen = set()
+    for run in runs:
+        key = (run.point_index, run.label)
+        if key in seen:
+            continue
+        seen.add(key)
+        build_experiment_run(run, spec.source)
+    if spec.perturbation.parameter_error_pct > 0:       # the draws of every sample stay physical
+        for run in runs:
+            if run.point_index == 0 and run.label == spec.controllers[0].label and run.sample:
+                build_experiment_run(run, spec.source)

@@ -1,0 +1,340 @@
+"""Running experiments: parallel (local processes or a Dask cluster), resumable, with an index,
+a comparison table and comparison figures.
+
+Layout of an experiment folder::
+
+    <output>/
+        experiment.toml          the file as given (for the record)
+        runs/<index>-<label>/    one results folder per run (`save_result` format, atomic)
+        index.csv                every run's configuration and metrics
+        comparison.md            the comparison table (Markdown)
+        *.png                    comparison figures (`comparison_plots`)
+
+Resuming: a run whose folder is a complete result whose stored run digest equals the run's
+is skipped; every other run is (re)done. Results are written by the coordinating process
+only, each through `save_result` (temporary folder + rename), so a killed experiment never
+leaves a folder that looks complete; hidden ``.partial`` folders of a killed run are removed.
+Runs are deterministic, so an interrupted-and-resumed experiment equals an uninterrupted one.
+
+Parallelism: ``workers > 1`` uses local processes; ``scheduler="tcp://host:8786"`` submits
+the runs to an existing Dask ``distributed`` scheduler (results come back by value: the
+workers need oft_control installed, not a shared file system).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import io
+import json
+import logging
+import multiprocessing
+import os
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, OftError
+from .experiment_spec import (ExperimentSpec, RunConfig, build_experiment_run, expand_runs,
+                              load_experiment, validate_runs)
+from .results import SimResult, is_result_folder, save_result
+from .simulation import simulate
+
+log = logging.getLogger(__name__)
+
+INDEX_COLUMNS = ("run_index", "run_id", "label", "controller", "point", "sample", "seed",
+                 "status", "final_error_rad", "settling_time_s", "max_error_after_5s_rad",
+                 "rms_error_rad", "peak_torque_applied_Nm", "peak_torque_cmd_Nm",
+                 "torque_limit_Nm", "saturated_time_s", "saturated_fraction",
+                 "payload_mass_kg", "parameter_error_pct", "sample_rate_hz",
+                 "encoder_counts_per_rev", "noise_std_rad", "model_scale", "wall_time_s",
+                 "message")
+"""Fixed columns of ``index.csv`` (one column per sweep key follows ``seed``)."""
+
+
+@dataclass
+class ExperimentReport:
+    """What `run_experiment` did: folder, counts, and the rows of the index."""
+
+    folder: Path
+    total: int
+    executed: int
+    skipped: int
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    rows: list[dict] = field(default_factory=list)
+    table: str = ""
+    wall_time_s: float = 0.0
+
+
+def execute_run(run: RunConfig, source: str = "<experiment>") -> SimResult:
+    """Build and simulate one run (what a worker process or a Dask worker executes)."""
+    built = build_experiment_run(run, source)
+    return simulate(built.plant, built.controller, built.options, built.regressor,
+                    config={"experiment_run": {**run.to_dict(), "digest": run.digest(),
+                                               "source": source},
+                            "experiment_info": built.info})
+
+
+def run_folder(folder: Path, run: RunConfig) -> Path:
+    """The results folder of a run inside an experiment folder."""
+    return Path(folder) / "runs" / run.run_id
+
+
+def is_finished(folder: Path, run: RunConfig) -> bool:
+    """True when the run's folder holds a complete result of exactly this run."""
+    path = run_folder(folder, run)
+    if not is_result_folder(path):
+        return False
+    try:
+        summary = json.loads((path / "summary.json").read_text())
+        return summary["config"]["experiment_run"]["digest"] == run.digest()
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def default_output(spec: ExperimentSpec) -> Path:
+    """``[experiment] output`` or ``results/<name>``."""
+    return Path(spec.experiment.output or Path("results") / spec.experiment.name)
+
+
+class Progress:
+    """A one-line progress bar on a terminal; silent when stderr is not a TTY (CI logs)."""
+
+    def __init__(self, total: int, enabled: bool | None = None, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self.total, self.done, self.start = total, 0, time.perf_counter()
+
+    def step(self, label: str = "") -> None:
+        """One more run finished."""
+        self.done += 1
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.done / max(self.total, 1))
+        elapsed = time.perf_counter() - self.start
+        self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
+                          f"runs, {elapsed:.0f} s  {label[:30]:<30}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line."""
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _clean_partials(folder: Path) -> None:
+    runs = Path(folder) / "runs"
+    if runs.is_dir():
+        for p in runs.iterdir():
+            if p.name.startswith(".") and (".partial-" in p.name or ".old-" in p.name):
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def _executor(workers: int, scheduler: str | None):
+    """(submit, as_completed, close) for local processes or a Dask scheduler."""
+    if scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise ConfigError("scheduler given but Dask 'distributed' is not installed: "
+                              "pip install 'oft_control[distributed]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        return (lambda fn, *a: client.submit(fn, *a, pure=False), as_completed, client.close,
+                lambda fut: fut.result())
+    if workers > 1:
+        pool = cf.ProcessPoolExecutor(max_workers=workers,
+                                      mp_context=multiprocessing.get_context("spawn"))
+        return (pool.submit, cf.as_completed, lambda: pool.shutdown(cancel_futures=True),
+                lambda fut: fut.result())
+    pool = cf.ThreadPoolExecutor(max_workers=1)       # serial, in this process
+    return (pool.submit, cf.as_completed, lambda: pool.shutdown(cancel_futures=True),
+            lambda fut: fut.result())
+
+
+def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path | None = None,
+                   workers: int | None = None, scheduler: str | None = None,
+                   only: list[int] | None = None, figures: bool = True,
+                   progress: bool | None = None) -> ExperimentReport:
+    """Run (or resume) an experiment and write its folder, index, table and figures.
+
+    Args:
+        experiment: an experiment file or an `ExperimentSpec`.
+        output: the experiment folder (default: ``[experiment] output`` or results/<name>).
+        workers: local processes (default: the file's ``workers``); ignored with a scheduler.
+        scheduler: address of a Dask ``distributed`` scheduler, e.g. ``tcp://10.0.0.5:8786``.
+        only: run only these run indices (any run can be re-run alone).
+        figures: write the comparison figures (matplotlib).
+        progress: show a progress bar (default: only when stderr is a terminal).
+    """
+    start = time.perf_counter()
+    spec = experiment if isinstance(experiment, ExperimentSpec) else load_experiment(experiment)
+    runs = expand_runs(spec)
+    if only is not None:
+        valid = {r.index for r in runs}
+        bad = sorted(set(only) - valid)
+        if bad:
+            raise ConfigError(f"run index {bad[0]} does not exist; valid: 0…{len(runs) - 1}")
+        selected = [r for r in runs if r.index in set(only)]
+    else:
+        selected = runs
+    validate_runs(spec, selected)                 # every error before any run starts
+    folder = Path(output) if output is not None else default_output(spec)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"output {str(folder)!r} exists and is not a folder")
+    if folder.is_dir() and any(folder.iterdir()) and not (folder / "experiment.json").exists():
+        raise ConfigError(f"output {str(folder)!r} exists and is not an experiment folder; "
+                          f"choose a new output folder")
+    (folder / "runs").mkdir(parents=True, exist_ok=True)
+    _write_atomic(folder / "experiment.json",
+                  json.dumps({"format": "oft_control.experiment", "source": spec.source,
+                              "document": spec.raw}, indent=2, default=str) + "\n")
+    if Path(spec.source).is_file():
+        shutil.copyfile(spec.source, folder / "experiment.toml")
+    _clean_partials(folder)
+    todo = [r for r in selected if not is_finished(folder, r)]
+    report = ExperimentReport(folder=folder, total=len(selected), executed=0,
+                              skipped=len(selected) - len(todo))
+    bar = Progress(len(todo), progress)
+    workers = spec.experiment.workers if workers is None else workers
+    if todo:
+        submit, as_completed, close, result_of = _executor(workers, scheduler)
+        try:
+            futures = {submit(execute_run, r, spec.source): r for r in todo}
+            for fut in as_completed(list(futures)):
+                run = futures[fut]
+                try:
+                    result = result_of(fut)
+                except (OftError, ValueError, RuntimeError, FloatingPointError) as exc:
+                    log.error("run %s failed: %s", run.run_id, exc)
+                    report.failed.append((run.run_id, str(exc)))
+                    bar.step(run.run_id)
+                    continue
+                save_result(result, run_folder(folder, run))
+                report.executed += 1
+                bar.step(run.run_id)
+        finally:
+            close()
+            bar.close()
+    report.rows = write_index(folder, spec, runs)
+    report.table = comparison_table(spec, report.rows)
+    _write_atomic(folder / "comparison.md", report.table)
+    if figures and report.rows:
+        from .comparison_plots import save_comparison_figures
+        save_comparison_figures(folder, report.rows)
+    report.wall_time_s = time.perf_counter() - start
+    return report
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _fmt_list(values) -> str:
+    return ";".join(f"{float(v):.6g}" for v in values)
+
+
+def write_index(folder: Path, spec: ExperimentSpec, runs: list[RunConfig]) -> list[dict]:
+    """Write ``index.csv`` (finished runs only) and return its rows (with the result folder)."""
+    rows = []
+    keys = list(spec.sweep)
+    for run in runs:
+        path = run_folder(folder, run)
+        if not is_finished(folder, run):
+            continue
+        s = json.loads((path / "summary.json").read_text())
+        info = s["config"].get("experiment_info", {})
+        sensor = info.get("sensor", {})
+        row = {"run_index": run.index, "run_id": run.run_id, "label": run.label,
+               "controller": run.controller, "point": run.point_index, "sample": run.sample,
+               "seed": run.seed, **{k: json.dumps(run.point[k]) for k in keys},
+               "status": s["status"], "final_error_rad": s["final_error_rad"],
+               "settling_time_s": s["settling_time_s"],
+               "max_error_after_5s_rad": s["max_error_after_5s_rad"],
+               "rms_error_rad": s["rms_error_rad"],
+               "peak_torque_applied_Nm": _fmt_list(s["peak_torque_applied_Nm"]),
+               "peak_torque_cmd_Nm": _fmt_list(s["peak_torque_cmd_Nm"]),
+               "torque_limit_Nm": _fmt_list(s["torque_limit_Nm"]),
+               "saturated_time_s": s["saturated_time_s"],
+               "saturated_fraction": s["saturated_fraction"],
+               "payload_mass_kg": info.get("payload_mass_kg"),
+               "parameter_error_pct": info.get("parameter_error_pct"),
+               "sample_rate_hz": sensor.get("sample_rate_hz"),
+               "encoder_counts_per_rev": sensor.get("encoder_counts_per_rev"),
+               "noise_std_rad": sensor.get("noise_std_rad"),
+               "model_scale": info.get("model_scale"), "wall_time_s": s["wall_time_s"],
+               "message": s["message"], "folder": str(path)}
+        rows.append(row)
+    columns = list(INDEX_COLUMNS[:7]) + keys + list(INDEX_COLUMNS[7:])
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in columns})
+    _write_atomic(Path(folder) / "index.csv", buf.getvalue())
+    return rows
+
+
+def group_rows(rows: list[dict]) -> dict[tuple[int, str], list[dict]]:
+    """Rows grouped by (grid point, controller label), in first-seen order."""
+    groups: dict[tuple[int, str], list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["point"], row["label"]), []).append(row)
+    return groups
+
+
+def _num(x) -> float:
+    return float("nan") if x is None or x == "" else float(x)
+
+
+def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
+    """The Markdown comparison table: one row per (grid point, controller).
+
+    With Monte Carlo samples, errors and times are medians with the worst case in brackets;
+    peak torque is the maximum over samples.
+    """
+    keys = list(spec.sweep)
+    mc = spec.monte_carlo.runs > 1
+    head = (["controller"] + keys + (["runs"] if mc else [])
+            + ["final error (rad)", "settling time (s)", "peak applied torque (N·m)",
+               "torque limit (N·m)", "time clipped (s)", "status"])
+    lines = [f"# {spec.experiment.name}", ""]
+    if spec.experiment.description:
+        lines += [spec.experiment.description.strip(), ""]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (_, label), group in group_rows(rows).items():
+        final = np.array([_num(r["final_error_rad"]) for r in group])
+        settle = [r["settling_time_s"] for r in group]
+        settled = np.array([_num(x) for x in settle if x is not None])
+        clip = np.array([_num(r["saturated_time_s"]) for r in group])
+        peak = np.max([[float(v) for v in r["peak_torque_applied_Nm"].split(";")] for r in group],
+                      axis=0)
+        statuses = sorted({r["status"] for r in group})
+
+        def stat(values, fmt):
+            if not values.size:
+                return "—"
+            if not mc:
+                return fmt.format(values[0])
+            return f"{fmt.format(np.median(values))} [{fmt.format(values.max())}]"
+
+        not_settled = len(settle) - settled.size
+        settle_text = ("not settled" if not settled.size else stat(settled, "{:.2f}")
+                       + (f" ({not_settled} not settled)" if mc and not_settled else ""))
+        cells = ([label] + [group[0].get(k, "") for k in keys] + ([str(len(group))] if mc else [])
+                 + [stat(final, "{:.2e}"), settle_text,
+                    "(" + ", ".join(f"{v:.1f}" for v in peak) + ")",
+                    "(" + group[0]["torque_limit_Nm"].replace(";", ", ") + ")",
+                    stat(clip, "{:.3f}"), "/".join(statuses)])
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
