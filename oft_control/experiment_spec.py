@@ -51,7 +51,7 @@ from .controllers import (CONTROLLER_CLASSES, AdaptiveOFT, ComputedTorqueGains,
 from .controllers.base import Controller
 from .controllers.baseline_gains import oft_field_sizes
 from .controllers.sampled import DiscreteStateController
-from .errors import ConfigError
+from .errors import ConfigError, OftError
 from .feasibility import check_feasibility
 from .regressor import Regressor
 from .robot import Robot
@@ -295,7 +295,11 @@ def parse_experiment(data: dict, source: str = "<experiment>") -> ExperimentSpec
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{source}: sweep.{key!r}: expected a non-empty list of values")
         for v in values:                     # each grid value must make a valid file
-            _apply_point(spec, {key: v})
+            try:
+                _apply_point(spec, {key: v})
+            except ConfigError as exc:
+                detail = str(exc).removeprefix(f"{source}: ")
+                raise ConfigError(f"{source}: sweep key {key!r} = {v!r}: {detail}") from None
     return spec
 
 
@@ -317,9 +321,9 @@ def _check_sections(spec: ExperimentSpec) -> None:
     if not 0 <= p.parameter_error_pct < 100:
         raise ConfigError(f"{src}: perturbation.parameter_error_pct = {p.parameter_error_pct}: "
                           f"expected a percentage in [0, 100)")
-    for c in spec.controllers:
+    for i, c in enumerate(spec.controllers):
         if c.model_scale is not None and c.model_scale < 0:
-            raise ConfigError(f"{src}: controllers[{c.label}].model_scale = {c.model_scale}: "
+            raise ConfigError(f"{src}: controllers[{i}].model_scale = {c.model_scale}: "
                               f"expected ≥ 0")
     try:
         sensor_model(spec.sensor, 0)
@@ -416,8 +420,16 @@ class RunConfig:
         return dataclasses.asdict(self)
 
     def digest(self) -> str:
-        """A hash of everything that determines the run (compared when resuming)."""
-        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        """A hash of everything that determines the run (compared when resuming).
+
+        Left out: the experiment's name, description, output and workers, and the number of
+        Monte Carlo samples (adding samples does not change the earlier ones)."""
+        d = self.to_dict()
+        doc = dict(d["document"])
+        doc["experiment"] = {"seed": doc.get("experiment", {}).get("seed", 0)}
+        doc.pop("monte_carlo", None)
+        d["document"] = doc
+        text = json.dumps(d, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -525,8 +537,9 @@ def _gains(ctrl: ControllerSection, base, where: str):
 def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> ExperimentRun:
     """Load the robot, perturb the plant, build the controller and the options of one run."""
     spec = parse_experiment(run.document, source)
-    ctrl = next(c for c in spec.controllers if c.label == run.label)
-    where = f"{source}: controllers[{ctrl.label}]"
+    position = [c.label for c in spec.controllers].index(run.label)
+    ctrl = spec.controllers[position]
+    where = f"{source}: controllers[{position}]"
     sim, rob = spec.simulation, spec.robot
     spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
                                        q0_offset=sim.q0_offset, duration=sim.duration,
@@ -537,8 +550,8 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> Experi
         spec_kwargs["preset"] = ctrl.preset
     try:
         built = build_run(RunSpec(**spec_kwargs))
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from None
+    except OftError as exc:
+        raise type(exc)(f"{source}: {exc}") from None
     nominal, regressor, trajectory = built.robot, built.regressor, built.trajectory
     n, p = nominal.nv, regressor.num_parameters
     oft_gains: OFTGains = built.controller.gains
@@ -555,7 +568,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> Experi
     if plant is not nominal:
         try:
             check_feasibility(plant, trajectory, sim.duration)
-        except Exception as exc:  # InfeasibleTrajectoryError
+        except OftError as exc:
             raise type(exc)(f"{source}: perturbed plant: {exc}") from None
     theta_nominal = regressor.true_parameters(nominal)
     scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
