@@ -26,3 +26,14 @@ __all__ = [
     "SimulationOptions", "simulate", "MultiSineTrajectory", "TrajectorySample",
     "paper_trajectory", "__version__",
 ]
+
+# Baselines (MATH.md §6) and experiment files.
+from .controllers import (CONTROLLER_CLASSES, ComputedTorqueOracle,  # noqa: E402
+                          LinearFilterAdaptiveOFB, PDFiniteDifference, PDFiniteDifferenceGravity,
+                          SlotineLiOracle)
+from .experiment_spec import load_experiment, parse_experiment  # noqa: E402
+from .experiments import run_experiment  # noqa: E402
+
+__all__ += ["CONTROLLER_CLASSES", "ComputedTorqueOracle", "LinearFilterAdaptiveOFB",
+            "PDFiniteDifference", "PDFiniteDifferenceGravity", "SlotineLiOracle",
+            "load_experiment", "parse_experiment", "run_experiment"]
