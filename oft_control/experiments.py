@@ -227,11 +227,22 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
     report.rows = write_index(folder, spec, runs)
     report.table = comparison_table(spec, report.rows)
     _write_atomic(folder / "comparison.md", report.table)
-    if figures and report.rows:
+    if figures and report.rows and not _figures_current(folder, report.rows):
         from .comparison_plots import save_comparison_figures
         save_comparison_figures(folder, report.rows)
+        (folder / ".figures").write_text(str(len(report.rows)))
     report.wall_time_s = time.perf_counter() - start
     return report
+
+
+def _figures_current(folder: Path, rows: list[dict]) -> bool:
+    """True when comparison figures exist and are newer than every run's result (no work)."""
+    from_runs = max((Path(r["folder"]) / "summary.json").stat().st_mtime for r in rows)
+    figs = [p for p in Path(folder).glob("*.png") if not p.name.startswith(".")]
+    stamp = Path(folder) / ".figures"
+    if not figs or not stamp.exists():
+        return False
+    return stamp.read_text() == str(len(rows)) and min(p.stat().st_mtime for p in figs) > from_runs
 
 
 def _write_atomic(path: Path, text: str) -> None:
