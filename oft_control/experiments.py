@@ -316,7 +316,8 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
     """
     keys = list(spec.sweep)
     mc = spec.monte_carlo.runs > 1
-    head = (["controller"] + keys + (["runs"] if mc else [])
+    short = [k.split(".", 2)[-1] if k.startswith("controllers.") else k for k in keys]
+    head = (["controller"] + short + (["runs"] if mc else [])
             + ["final error (rad)", "settling time (s)", "peak applied torque (N·m)",
                "torque limit (N·m)", "time clipped (s)", "status"])
     lines = [f"# {spec.experiment.name}", ""]
