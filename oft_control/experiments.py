@@ -136,8 +136,19 @@ def _clean_partials(folder: Path) -> None:
                 shutil.rmtree(p, ignore_errors=True)
 
 
-def _executor(workers: int, scheduler: str | None):
-    """(submit, as_completed, close) for local processes or a Dask scheduler."""
+def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str | None):
+    """Yield (run, SimResult or the exception it raised) as runs finish.
+
+    Serial (one worker, no scheduler) runs execute in this process's main thread, so Ctrl-C
+    stops at once; ``workers > 1`` uses spawned local processes; a scheduler address uses Dask.
+    """
+    if scheduler is None and workers <= 1:
+        for run in todo:
+            try:
+                yield run, execute_run(run, source)
+            except _RUN_ERRORS as exc:
+                yield run, exc
+        return
     if scheduler is not None:
         try:
             from distributed import Client, as_completed
@@ -148,16 +159,26 @@ def _executor(workers: int, scheduler: str | None):
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
-        return (lambda fn, *a: client.submit(fn, *a, pure=False), as_completed, client.close,
-                lambda fut: fut.result())
-    if workers > 1:
+        submit, completed, close = (lambda *a: client.submit(*a, pure=False), as_completed,
+                                    client.close)
+    else:
         pool = cf.ProcessPoolExecutor(max_workers=workers,
                                       mp_context=multiprocessing.get_context("spawn"))
-        return (pool.submit, cf.as_completed, lambda: pool.shutdown(cancel_futures=True),
-                lambda fut: fut.result())
-    pool = cf.ThreadPoolExecutor(max_workers=1)       # serial, in this process
-    return (pool.submit, cf.as_completed, lambda: pool.shutdown(cancel_futures=True),
-            lambda fut: fut.result())
+        submit, completed = pool.submit, cf.as_completed
+        close = lambda: pool.shutdown(wait=False, cancel_futures=True)  # noqa: E731
+    try:
+        futures = {submit(execute_run, run, source): run for run in todo}
+        for fut in completed(list(futures)):
+            try:
+                yield futures[fut], fut.result()
+            except _RUN_ERRORS as exc:
+                yield futures[fut], exc
+    finally:
+        close()
+
+
+_RUN_ERRORS = (OftError, ValueError, RuntimeError, FloatingPointError)
+"""Errors of a single run that are reported (and the run retried next time), not raised."""
 
 
 def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path | None = None,
@@ -205,25 +226,17 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
                               skipped=len(selected) - len(todo))
     bar = Progress(len(todo), progress)
     workers = spec.experiment.workers if workers is None else workers
-    if todo:
-        submit, as_completed, close, result_of = _executor(workers, scheduler)
-        try:
-            futures = {submit(execute_run, r, spec.source): r for r in todo}
-            for fut in as_completed(list(futures)):
-                run = futures[fut]
-                try:
-                    result = result_of(fut)
-                except (OftError, ValueError, RuntimeError, FloatingPointError) as exc:
-                    log.error("run %s failed: %s", run.run_id, exc)
-                    report.failed.append((run.run_id, str(exc)))
-                    bar.step(run.run_id)
-                    continue
-                save_result(result, run_folder(folder, run))
+    try:
+        for run, outcome in _outcomes(todo, spec.source, workers, scheduler):
+            if isinstance(outcome, BaseException):
+                log.error("run %s failed: %s", run.run_id, outcome)
+                report.failed.append((run.run_id, str(outcome)))
+            else:
+                save_result(outcome, run_folder(folder, run))
                 report.executed += 1
-                bar.step(run.run_id)
-        finally:
-            close()
-            bar.close()
+            bar.step(run.run_id)
+    finally:
+        bar.close()
     report.rows = write_index(folder, spec, runs)
     report.table = comparison_table(spec, report.rows)
     _write_atomic(folder / "comparison.md", report.table)
