@@ -148,7 +148,7 @@ def test_pd_fd_discrete_law_and_quantization_spike(arm):
     z = ctrl.initial_state(ref, q_prev)
     tau0, _ = ctrl.evaluate(ref, q_prev, z)
     assert np.allclose(tau0, gains.stiffness * (ref.q - q_prev) + gains.damping * ref.qd)  # v̂_0 = 0
-    z = ctrl.sample_update(ref, q_prev, z)
+    z = ctrl.post_sample(ref, q_prev, z)
     q_now = q_prev + np.array([3e-4, -1e-4])
     tau1, _ = ctrl.evaluate(ref, q_now, z)
     expected = gains.stiffness * (ref.q - q_now) + gains.damping * (ref.qd - (q_now - q_prev) / ts)
@@ -156,7 +156,7 @@ def test_pd_fd_discrete_law_and_quantization_spike(arm):
     sensor = SensorModel(sample_rate_hz=1000, encoder_counts_per_rev=2 ** 16)
     step = 2 * np.pi / 2 ** 16
     qa = sensor.quantize(np.array([0.3, 0.3]))
-    za = ctrl.sample_update(ref, qa, z)
+    za = ctrl.post_sample(ref, qa, z)
     spike = ctrl.evaluate(ref, qa, za)[0] - ctrl.evaluate(ref, qa + step, za)[0]
     assert np.allclose(spike, gains.damping * step / ts + gains.stiffness * step)
 
@@ -206,7 +206,7 @@ def test_pd_fd_gravity_sampled_closed_loop(arm):
     """1 kHz, 16-bit encoder, exact gravity model: PD stays within 0.1 rad of T1 (4 s; measured
     0.05 rad: PD without an inertia model lags), and the
     held torque uses the true finite difference (y_k − y_{k−1})/T_s of the quantized samples
-    (this needs the simulator to apply `sample_update` at sample instants)."""
+    (this needs the simulator to call `post_sample` at sample instants)."""
     robot, reg, traj, theta = arm
     gains = PDGains.from_oft(OFT)
     ctrl = PDFiniteDifferenceGravity(reg, traj, gains, 1e-3, theta)

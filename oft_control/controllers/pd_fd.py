@@ -4,16 +4,17 @@ desired-gravity feedforward.
 Sampled law (period T_s, zero-order hold of τ), state z = p ∈ ℝⁿ (rad) = the previous sample:
 
     v̂_k = (q_k − p_k)/T_s,    τ_k = K_p (q_d,k − q_k) + K_d (q̇_d,k − v̂_k) [+ ĝ(q_d,k)],
-    p_{k+1} = q_k  (`sample_update`),   p_0 = q_0  (so v̂_0 = 0).
+    p ← q_k after τ_k (`post_sample`),   p_0 = q_0  (so v̂_0 = 0).
 
 ĝ(q_d) = Y(q_d, 0, 0) θ_model is the gravity of the controller's fixed model. With encoder
 quantization every count step of q_k becomes a torque spike K_d·(2π/counts)/T_s.
 
-Discretisation: the state is discrete (`DiscreteStateController`); the sampled simulator must
-call `sample_update` at each sample instant instead of integrating ż. In continuous time the
-ż returned by `evaluate` is used: ṗ = (q − p)/T_s, so v̂ = (q − p)/T_s is the dirty
-derivative s/(1 + T_s s) applied to q — the continuous-time limit of the finite difference
-(a first-order lag of time constant T_s). This form is also exact under forward Euler at f_s.
+Discretisation: the state is a discrete memory (`DiscreteStateController`): the sampled-data
+simulator calls `post_sample` at each sample instant after τ_k, which stores p = q_k; the ż
+returned by `evaluate`, ṗ = (q_meas − p)/T_s, is then exactly 0 over the period (the reading
+is held), so p stays q_k until the next instant. In continuous time the same ż is integrated:
+v̂ = (q − p)/T_s is then the dirty derivative s/(1 + T_s s) applied to q, the continuous-time
+limit of the finite difference (a first-order lag of time constant T_s).
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ class PDFiniteDifference(DiscreteStateController):
                + self._feedforward(ref))
         return tau, v_hat
 
-    def sample_update(self, ref, q_meas, z):
+    def post_sample(self, ref, q_meas, z):
         return np.array(q_meas, dtype=float, copy=True)
 
     def velocity_estimate(self, q_meas, z) -> np.ndarray:
