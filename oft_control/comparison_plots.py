@@ -62,10 +62,17 @@ def plot_error_envelopes(groups: dict[str, list[dict]]):
     """max_i |q̃_i(t)| per controller (median and min–max over Monte Carlo samples), log scale."""
     fig, ax = plt.subplots(figsize=(9, 5))
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
+    low = np.inf
     for k, (name, group) in enumerate(groups.items()):
         results, n = _load(group)
+        t = results[0].t[:n]
         err = np.array([np.abs(r.tracking_error[:n]).max(axis=1) for r in results])
-        _band(ax, results[0].t[:n], np.maximum(err, 1e-12), name, colors[k % 10], log=True)
+        _band(ax, t, np.maximum(err, 1e-12), name, colors[k % 10], log=True)
+        later = err[:, t >= 0.05 * t[-1]]
+        if later.size and np.isfinite(later).any():
+            low = min(low, float(np.nanmin(np.median(later, axis=0))))
+    if np.isfinite(low):          # the start on the trajectory (q̃ = 0) would squash the scale
+        ax.set_ylim(bottom=max(0.3 * low, 1e-12))
     ax.axhline(SETTLE_TOLERANCE_RAD, color="k", ls="--", lw=0.8, label="1e-3 rad")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"$\max_i |\tilde q_i|$ [rad]")
