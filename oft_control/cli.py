@@ -147,7 +147,8 @@ def add_experiment_parser(sub) -> None:
 
 def cmd_experiment(args) -> int:
     """Run ``oft experiment``."""
-    from .experiment_spec import expand_runs, load_experiment, validate_runs
+    from .experiment_build import validate_runs
+    from .experiment_spec import expand_runs, load_experiment
     from .experiments import run_experiment
     if args.workers is not None and args.workers < 1:
         raise OftError(f"--workers {args.workers}: expected a whole number ≥ 1")

@@ -39,8 +39,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, OftError
-from .experiment_spec import (ExperimentSpec, RunConfig, build_experiment_run, expand_runs,
-                              load_experiment, validate_runs)
+from .experiment_build import build_experiment_run, validate_runs
+from .experiment_spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from .results import SimResult, is_result_folder, save_result
 from .simulation import simulate
 

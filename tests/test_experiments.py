@@ -16,8 +16,8 @@ import pytest
 
 from oft_control.cli import main
 from oft_control.errors import ConfigError, OftError
-from oft_control.experiment_spec import (build_experiment_run, child_seed, expand_runs,
-                                         load_experiment, validate_runs)
+from oft_control.experiment_build import build_experiment_run, validate_runs
+from oft_control.experiment_spec import child_seed, expand_runs, load_experiment
 from oft_control.experiments import Progress, run_experiment
 from oft_control.regressor import TwoLinkRegressor
 

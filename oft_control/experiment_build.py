@@ -1,0 +1,204 @@
+"""Experiment runs made concrete: the plant (with its perturbation), the controller with its
+gains, and the simulation options of one `RunConfig` (see `experiment_spec`).
+
+θ̂(0), fixed models and gravity feedforwards are ``model_scale · θ_nominal`` (default
+``simulation.theta0_scale``), where θ_nominal are the parameters of the robot *as loaded*; the
+plant is that robot with the perturbation applied (so a payload is unknown to every model).
+Baseline gains default to the OFT gains' small-error equivalents (`baseline_gains`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .controllers import (CONTROLLER_CLASSES, ComputedTorqueGains, ComputedTorqueOracle,
+                          LinearFilterAdaptiveOFB, LinearFilterGains, OFTGains,
+                          PDFiniteDifference, PDFiniteDifferenceGravity, PDGains, SlotineLiGains,
+                          SlotineLiOracle)
+from .controllers.base import Controller
+from .controllers.sampled import DiscreteStateController
+from .errors import ConfigError, OftError
+from .experiment_spec import (_OFT_NAMES, GAIN_SIZES, ControllerSection, ExperimentSpec,
+                              PerturbationSection, RunConfig, parse_experiment, sensor_model)
+from .feasibility import check_feasibility
+from .regressor import Regressor
+from .robot import Robot
+from .scenarios import RunSpec, build_run
+from .simulation import SimulationOptions
+
+log = logging.getLogger(__name__)
+
+
+def simulator_has_sensor() -> bool:
+    """True when `SimulationOptions` accepts a `sensor` (the sampled-data simulator)."""
+    return any(f.name == "sensor" for f in dataclasses.fields(SimulationOptions))
+
+
+@dataclass
+class ExperimentRun:
+    """A run made concrete: plant, controller, options (what `simulate` takes)."""
+
+    config: RunConfig
+    plant: Robot
+    nominal: Robot
+    regressor: Regressor
+    controller: Controller
+    options: SimulationOptions
+    info: dict
+
+
+def perturbed_plant(robot: Robot, section: PerturbationSection,
+                    rng: np.random.Generator) -> tuple[Robot, dict]:
+    """The robot with parameter errors (drawn from `rng`) and the payload applied."""
+    import pinocchio as pin
+
+    pct = section.parameter_error_pct / 100.0
+    model = robot.model
+    pi = []
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        mass, lever, rot = inertia.mass, np.array(inertia.lever), np.array(inertia.inertia)
+        if pct > 0:
+            mass *= 1 + rng.uniform(-pct, pct)
+            lever = lever * (1 + rng.uniform(-pct, pct, 3))
+            sym = np.zeros((3, 3))
+            sym[np.triu_indices(3)] = rng.uniform(-pct, pct, 6)
+            sym = sym + np.triu(sym, 1).T
+            rot = rot * (1 + sym)
+            if np.linalg.eigvalsh(rot).min() <= 0:
+                raise ConfigError(f"perturbation.parameter_error_pct = {100 * pct:g} makes the "
+                                  f"inertia of body {model.names[j]!r} non-positive; use a "
+                                  f"smaller percentage")
+        pi.append(pin.Inertia(mass, lever, rot).toDynamicParameters())
+    pi = np.concatenate(pi)
+    if section.payload_mass_kg > 0:
+        payload = pin.Inertia(section.payload_mass_kg, np.array(section.payload_com_m, float),
+                              np.zeros((3, 3)))
+        pi[-10:] += payload.toDynamicParameters()
+    info = {"payload_mass_kg": section.payload_mass_kg,
+            "payload_com_m": list(section.payload_com_m),
+            "parameter_error_pct": section.parameter_error_pct}
+    if pct == 0 and section.payload_mass_kg == 0:
+        return robot.copy(), info
+    return robot.with_parameters(pi), info
+
+
+def _gains(ctrl: ControllerSection, base, where: str):
+    """Base gains with the file's absolute values and scale factors applied."""
+    try:
+        if ctrl.gains:
+            base = dataclasses.replace(base, **{k: (np.asarray(v, float) if isinstance(v, list)
+                                                    else v) for k, v in ctrl.gains.items()})
+        if ctrl.gain_scale:
+            base = base.scaled(**ctrl.gain_scale)
+        return base
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> ExperimentRun:
+    """Load the robot, perturb the plant, build the controller and the options of one run."""
+    spec = parse_experiment(run.document, source)
+    position = [c.label for c in spec.controllers].index(run.label)
+    ctrl = spec.controllers[position]
+    where = f"{source}: controllers[{position}]"
+    sim, rob = spec.simulation, spec.robot
+    spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
+                                       q0_offset=sim.q0_offset, duration=sim.duration,
+                                       dt=sim.dt, torque_limit=rob.torque_limit)
+    if spec.trajectory.name is not None:
+        spec_kwargs["trajectory"] = spec.trajectory.name
+    if ctrl.preset is not None:
+        spec_kwargs["preset"] = ctrl.preset
+    try:
+        built = build_run(RunSpec(**spec_kwargs))
+    except OftError as exc:
+        raise type(exc)(f"{source}: {exc}") from None
+    nominal, regressor, trajectory = built.robot, built.regressor, built.trajectory
+    n, p = nominal.nv, regressor.num_parameters
+    oft_gains: OFTGains = built.controller.gains
+    for group in ("gains",):
+        for key, value in getattr(ctrl, group).items():
+            size = GAIN_SIZES[ctrl.name][key]
+            want = {"joint": n, "parameter": p, "scalar": 1}[size]
+            if isinstance(value, list) and len(value) != want:
+                raise ConfigError(f"{where}.gains.{key} = {value}: expected {want} values "
+                                  f"(one per {size}; {nominal.name} has {n} joints and the "
+                                  f"regressor {p} parameters) or a single number")
+    rng = np.random.default_rng(run.seed)
+    plant, info = perturbed_plant(nominal, spec.perturbation, rng)
+    if plant is not nominal:
+        try:
+            check_feasibility(plant, trajectory, sim.duration)
+        except OftError as exc:
+            raise type(exc)(f"{source}: perturbed plant: {exc}") from None
+    theta_nominal = regressor.true_parameters(nominal)
+    scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
+    theta_model = scale * theta_nominal
+    sensor = sensor_model(spec.sensor, run.seed)
+    if not sensor.is_continuous and not simulator_has_sensor():
+        raise ConfigError(f"{source}: sensor.sample_rate_hz = {sensor.sample_rate_hz}: this "
+                          f"build's simulator has no sampled-data mode (SimulationOptions has "
+                          f"no 'sensor' field); remove [sensor] to run in continuous time")
+    period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else sim.dt
+    cls = CONTROLLER_CLASSES[ctrl.name]
+    try:
+        if ctrl.name in _OFT_NAMES:
+            gains = _gains(ctrl, oft_gains, where)
+            controller: Controller = cls(regressor, trajectory, gains, theta_model)
+        elif ctrl.name == "lf_adaptive_ofb":
+            controller = LinearFilterAdaptiveOFB(
+                regressor, trajectory, _gains(ctrl, LinearFilterGains.from_oft(oft_gains), where),
+                theta_model)
+        elif ctrl.name == "pd_fd":
+            controller = PDFiniteDifference(
+                trajectory, _gains(ctrl, PDGains.from_oft(oft_gains), where), period)
+        elif ctrl.name == "pd_fd_gravity":
+            controller = PDFiniteDifferenceGravity(
+                regressor, trajectory, _gains(ctrl, PDGains.from_oft(oft_gains), where), period,
+                theta_model)
+        elif ctrl.name == "computed_torque_oracle":
+            controller = ComputedTorqueOracle(
+                regressor, trajectory,
+                _gains(ctrl, ComputedTorqueGains.from_oft(oft_gains), where), theta_model)
+        else:
+            controller = SlotineLiOracle(
+                regressor, trajectory, _gains(ctrl, SlotineLiGains.from_oft(oft_gains), where),
+                theta_model)
+    except ConfigError as exc:
+        raise ConfigError(exc.args[0] if str(exc).startswith(source) else f"{where}: {exc}") from None
+    if isinstance(controller, DiscreteStateController) and sensor.is_continuous:
+        log.info("%s runs in continuous time: its finite difference becomes the dirty "
+                 "derivative with time constant %g s", ctrl.name, period)
+    opt_kwargs: dict[str, Any] = dict(duration=sim.duration, dt=sim.dt, q0_offset=sim.q0_offset,
+                                      error_bound=sim.error_bound)
+    if simulator_has_sensor():
+        opt_kwargs["sensor"] = sensor
+    try:
+        options = SimulationOptions(**opt_kwargs).validated(nominal.nv)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: simulation: {exc}") from None
+    info.update(theta_nominal=theta_nominal.tolist(), model_scale=scale,
+                sensor=sensor.to_dict(), sample_period_s=period,
+                peak_required_torque_Nm=built.peak_required_torque.tolist())
+    return ExperimentRun(run, plant, nominal, regressor, controller, options, info)
+
+
+def validate_runs(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
+    """Build the first sample of every (grid point, controller): fails before any run starts."""
+    seen = set()
+    for run in runs:
+        key = (run.point_index, run.label)
+        if key in seen:
+            continue
+        seen.add(key)
+        build_experiment_run(run, spec.source)
+    if spec.perturbation.parameter_error_pct > 0:       # the draws of every sample stay physical
+        for run in runs:
+            if run.point_index == 0 and run.label == spec.controllers[0].label and run.sample:
+                build_experiment_run(run, spec.source)
