@@ -342,8 +342,10 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
         settle = [r["settling_time_s"] for r in group]
         settled = np.array([_num(x) for x in settle if x is not None])
         clip = np.array([_num(r["saturated_time_s"]) for r in group])
-        peak = np.max([[float(v) for v in r["peak_torque_applied_Nm"].split(";")] for r in group],
-                      axis=0)
+        peaks = np.array([[float(v) for v in r["peak_torque_applied_Nm"].split(";")]
+                          for r in group])
+        finite = np.isfinite(peaks).all(axis=1)      # a diverged run logs NaN at its last step
+        peak = peaks[finite].max(axis=0) if finite.any() else None
         statuses = sorted({r["status"] for r in group})
 
         def stat(values, fmt):
@@ -358,7 +360,7 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
                        + (f" ({not_settled} not settled)" if mc and not_settled else ""))
         cells = ([label] + [group[0].get(k, "") for k in keys] + ([str(len(group))] if mc else [])
                  + [stat(final, "{:.2e}"), settle_text,
-                    "(" + ", ".join(f"{v:.1f}" for v in peak) + ")",
+                    "—" if peak is None else "(" + ", ".join(f"{v:.1f}" for v in peak) + ")",
                     "(" + group[0]["torque_limit_Nm"].replace(";", ", ") + ")",
                     stat(clip, "{:.3f}"), "/".join(statuses)])
         lines.append("| " + " | ".join(cells) + " |")
