@@ -190,15 +190,15 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>") -> Experi
 
 
 def validate_runs(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
-    """Build the first sample of every (grid point, controller): fails before any run starts."""
-    seen = set()
+    """Build one run of every (grid point, controller) among `runs`, and one of every Monte
+    Carlo sample when parameters are perturbed (each draw must stay physical and feasible):
+    every error surfaces before any run starts."""
+    built_keys, built_samples = set(), set()
     for run in runs:
-        key = (run.point_index, run.label)
-        if key in seen:
+        key, sample = (run.point_index, run.label), (run.point_index, run.sample)
+        perturbed = spec.perturbation.parameter_error_pct > 0
+        if key in built_keys and (not perturbed or sample in built_samples):
             continue
-        seen.add(key)
         build_experiment_run(run, spec.source)
-    if spec.perturbation.parameter_error_pct > 0:       # the draws of every sample stay physical
-        for run in runs:
-            if run.point_index == 0 and run.label == spec.controllers[0].label and run.sample:
-                build_experiment_run(run, spec.source)
+        built_keys.add(key)
+        built_samples.add(sample)

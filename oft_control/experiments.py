@@ -207,21 +207,21 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
         selected = [r for r in runs if r.index in set(only)]
     else:
         selected = runs
-    validate_runs(spec, selected)                 # every error before any run starts
     folder = Path(output) if output is not None else default_output(spec)
     if folder.exists() and not folder.is_dir():
         raise ConfigError(f"output {str(folder)!r} exists and is not a folder")
     if folder.is_dir() and any(folder.iterdir()) and not (folder / "experiment.json").exists():
         raise ConfigError(f"output {str(folder)!r} exists and is not an experiment folder; "
                           f"choose a new output folder")
-    (folder / "runs").mkdir(parents=True, exist_ok=True)
+    todo = [r for r in selected if not is_finished(folder, r)]
+    validate_runs(spec, todo)              # every error before any run starts (finished runs
+    (folder / "runs").mkdir(parents=True, exist_ok=True)      # were checked when they ran)
     _write_atomic(folder / "experiment.json",
                   json.dumps({"format": "oft_control.experiment", "source": spec.source,
                               "document": spec.raw}, indent=2, default=str) + "\n")
     if Path(spec.source).is_file():
         shutil.copyfile(spec.source, folder / "experiment.toml")
     _clean_partials(folder)
-    todo = [r for r in selected if not is_finished(folder, r)]
     report = ExperimentReport(folder=folder, total=len(selected), executed=0,
                               skipped=len(selected) - len(todo))
     bar = Progress(len(todo), progress)
