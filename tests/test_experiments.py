@@ -357,3 +357,20 @@ def test_payload_ur5_builds_when_the_ur5_loads():
     built = build_experiment_run(runs[0], spec.source)
     pi_plant, pi_nom = built.plant.standard_parameters(), built.nominal.standard_parameters()
     assert pi_plant[-10] - pi_nom[-10] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("name", ["compare_two_link", "payload_ur5", "gain_sweep_two_link",
+                                  "monte_carlo_two_link"])
+def test_scripts_are_equivalent_to_the_experiment_files(name):
+    """scripts/<name>.py describes the same experiment as experiments/<name>.toml."""
+    import importlib.util
+    from oft_control.experiment_spec import parse_experiment
+    spec_file = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec_file)
+    spec_file.loader.exec_module(module)
+    from_code = parse_experiment(module.EXPERIMENT, name)
+    from_file = load_experiment(ROOT / "experiments" / f"{name}.toml")
+    for section in ("robot", "trajectory", "simulation", "sensor", "perturbation", "controllers",
+                    "sweep", "monte_carlo"):
+        assert getattr(from_code, section) == getattr(from_file, section), section
+    assert from_code.experiment.seed == from_file.experiment.seed
