@@ -49,6 +49,12 @@ class Regressor(ABC):
     def true_parameters(self, robot: Robot) -> np.ndarray:
         """θ of a robot (its inertial parameters mapped onto this regressor's parameters)."""
 
+    def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
+        """(Y_d, Ẏ_d) at the times t (s) of a desired trajectory, shapes (T, n, p)."""
+        s = trajectory.evaluate(t)
+        return (self.matrix(s.q, s.qd, s.qdd),
+                self.time_derivative(s.q, s.qd, s.qdd, s.qddd))
+
 
 def _as_batch(*arrays) -> tuple[bool, list[np.ndarray]]:
     """Promote (n,) inputs to (1, n); report whether they were single samples."""
@@ -234,6 +240,27 @@ class BaseParameterRegressor(Regressor):
         single, (q, v, a) = _as_batch(q, v, a)
         y = np.stack([self._y(qi, vi, ai) for qi, vi, ai in zip(q, v, a)])
         return y[0] if single else y
+
+    def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
+        """(Y_d, Ẏ_d) on a time grid; on a uniform grid Ẏ_d is a 4th-order central difference.
+
+        On a uniform grid of ≥ 5 points (the simulator's steps and half-steps) Y_d is evaluated
+        at two extra points each side and Ẏ_d(t) = [Y(t−2h) − 8Y(t−h) + 8Y(t+h) − Y(t+2h)]/(12h):
+        one Pinocchio call per point instead of seven, with a truncation error h⁴·Y⁽⁵⁾/30
+        (≈ 1e-13 at h = 0.5 ms) and a rounding error ≈ 1e-15·|Y|/h (≈ 1e-11 relative), the
+        same order as the q-difference of `time_derivative`. Other grids use `time_derivative`.
+        """
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 5:
+            return super().along_trajectory(trajectory, t)
+        h = (t[-1] - t[0]) / (t.size - 1)
+        if not h > 0 or np.max(np.abs(np.diff(t) - h)) > 1e-9 * max(h, abs(t[-1])):
+            return super().along_trajectory(trajectory, t)
+        wide = t[0] + h * np.arange(-2, t.size + 2)
+        s = trajectory.evaluate(wide)
+        y = self.matrix(s.q, s.qd, s.qdd)
+        y_dot = (y[:-4] - 8 * y[1:-3] + 8 * y[3:-1] - y[4:]) / (12 * h)
+        return y[2:-2], y_dot
 
     def time_derivative(self, q, v, a, jerk, step: float = 1e-5) -> np.ndarray:
         """dY/dt: exact in jerk (affine in a) and in a (quadratic in v), central difference in q."""
