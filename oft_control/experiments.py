@@ -40,7 +40,8 @@ import numpy as np
 
 from .errors import ConfigError, OftError
 from .experiment_build import build_experiment_run, validate_runs
-from .experiment_spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
+from .experiment_spec import (ExperimentSpec, RunConfig, expand_runs, load_experiment,
+                              parse_experiment)
 from .results import SimResult, is_result_folder, save_result
 from .simulation import simulate
 
@@ -365,3 +366,19 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
                     stat(clip, "{:.3f}"), "/".join(statuses)])
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def script_main(experiment: dict, source: str, argv: list[str] | None = None) -> None:
+    """Command line of the ``scripts/*.py`` experiments: parse --out/--workers/--scheduler, run
+    the experiment described by the dict `experiment` (same layout as a TOML file), print."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=f"run the experiment {source}")
+    parser.add_argument("--out", default=None, help="experiment folder (default results/<name>)")
+    parser.add_argument("--workers", type=int, default=None, help="local processes")
+    parser.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    args = parser.parse_args(argv)
+    spec = parse_experiment(experiment, source)
+    report = run_experiment(spec, output=args.out, workers=args.workers, scheduler=args.scheduler)
+    print(report.table)
+    print(f"{report.executed} runs done, {report.skipped} skipped; results in {report.folder}")

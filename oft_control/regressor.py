@@ -238,8 +238,16 @@ class BaseParameterRegressor(Regressor):
 
     def matrix(self, q, v, a) -> np.ndarray:
         single, (q, v, a) = _as_batch(q, v, a)
-        y = np.stack([self._y(qi, vi, ai) for qi, vi, ai in zip(q, v, a)])
-        return y[0] if single else y
+        out = np.empty((q.shape[0], self.num_joints, len(self.independent)))
+        if self.include_armature:
+            for k in range(q.shape[0]):
+                out[k] = self._y(q[k], v[k], a[k])
+        else:                      # hot path of the reference precompute: no temporaries
+            model, data, cols = self.robot.model, self.robot.data, self.independent
+            regressor = pin.computeJointTorqueRegressor
+            for k in range(q.shape[0]):
+                np.take(regressor(model, data, q[k], v[k], a[k]), cols, axis=1, out=out[k])
+        return out[0] if single else out
 
     def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
         """(Y_d, Ẏ_d) on a time grid; on a uniform grid Ẏ_d is a 4th-order central difference.

@@ -7,10 +7,7 @@ baseline on the two-link arm (16-bit encoder at 1 kHz, θ̂(0) = 0.8 θ, 0.2 rad
 
 from __future__ import annotations
 
-import argparse
-
-from oft_control.experiment_spec import parse_experiment
-from oft_control.experiments import run_experiment
+from oft_control.experiments import script_main
 
 EXPERIMENT = {
     "experiment": {"name": "compare_two_link", "seed": 2026, "workers": 2,
@@ -34,15 +31,8 @@ EXPERIMENT = {
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="experiment folder (default results/<name>)")
-    parser.add_argument("--workers", type=int, default=None, help="local processes")
-    parser.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    args = parser.parse_args()
-    spec = parse_experiment(EXPERIMENT, "scripts/compare_two_link.py")
-    report = run_experiment(spec, output=args.out, workers=args.workers, scheduler=args.scheduler)
-    print(report.table)
-    print(f"{report.executed} runs done, {report.skipped} skipped; results in {report.folder}")
+    """Run the experiment (options: --out, --workers, --scheduler)."""
+    script_main(EXPERIMENT, "scripts/compare_two_link.py")
 
 
 if __name__ == "__main__":

@@ -7,10 +7,7 @@ adaptive OFT's K_σ, K_ϑ and Γ (factors of the recommended preset).
 
 from __future__ import annotations
 
-import argparse
-
-from oft_control.experiment_spec import parse_experiment
-from oft_control.experiments import run_experiment
+from oft_control.experiments import script_main
 
 EXPERIMENT = {
     "experiment": {"name": "gain_sweep_two_link", "seed": 11, "workers": 2},
@@ -28,15 +25,8 @@ EXPERIMENT = {
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="experiment folder (default results/<name>)")
-    parser.add_argument("--workers", type=int, default=None, help="local processes")
-    parser.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    args = parser.parse_args()
-    spec = parse_experiment(EXPERIMENT, "scripts/gain_sweep_two_link.py")
-    report = run_experiment(spec, output=args.out, workers=args.workers, scheduler=args.scheduler)
-    print(report.table)
-    print(f"{report.executed} runs done, {report.skipped} skipped; results in {report.folder}")
+    """Run the experiment (options: --out, --workers, --scheduler)."""
+    script_main(EXPERIMENT, "scripts/gain_sweep_two_link.py")
 
 
 if __name__ == "__main__":
