@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import OftError
 from .results import check_output_folder, save_result
+from .sensing import SensorModel
 from .scenarios import CONTROLLERS, RunSpec, build_run, fresh_result_dir, simulate_built
 
 log = logging.getLogger("oft_control")
@@ -48,6 +49,13 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text} must be ≥ 1")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """Parse a whole number ≥ 0 (argparse type)."""
+    if text.strip().isdigit():
+        return int(text)
+    raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
 
 
 def positive_float(text: str) -> float:
@@ -105,6 +113,16 @@ def add_run_parser(sub) -> None:
                    metavar="NAME=V1,V2,…",
                    help="override one gain (k_damping, k_stiffness, sigma, filter_pole, "
                         "filter_gain, adaptation_gain, xi); repeatable")
+    p.add_argument("--sample-rate", type=positive_float, default=None, metavar="HZ",
+                   help="run the controller sampled at HZ with zero-order hold (default: "
+                        "continuous time)")
+    p.add_argument("--encoder-counts", type=positive_int, default=None, metavar="N",
+                   help="quantize positions to 2π/N rad (needs --sample-rate), e.g. 65536")
+    p.add_argument("--noise-std", type=non_negative_float, default=0.0, metavar="RAD",
+                   help="additive Gaussian measurement noise, rad (needs --sample-rate)")
+    p.add_argument("--delay-samples", type=non_negative_int, default=0, metavar="K",
+                   help="measurement delay in whole samples (needs --sample-rate)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="results folder (default: a fresh folder under results/)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
@@ -119,7 +137,11 @@ def cmd_run(args) -> int:
                    controller=args.controller, theta0_scale=args.theta0_scale,
                    q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
                    torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
-                   gains=dict(args.gain) or None)
+                   gains=dict(args.gain) or None,
+                   sensor=SensorModel(sample_rate_hz=args.sample_rate,
+                                      encoder_counts_per_rev=args.encoder_counts,
+                                      noise_std_rad=args.noise_std,
+                                      delay_samples=args.delay_samples, seed=args.seed))
     trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
@@ -146,6 +168,19 @@ def cmd_run(args) -> int:
     return 0 if result.status == "ok" else 1
 
 
+def _sensor_text(sensor: SensorModel) -> str:
+    if sensor.is_continuous:
+        return "continuous time, exact q"
+    parts = [f"{sensor.sample_rate_hz:g} Hz sampled, zero-order hold"]
+    if sensor.encoder_counts_per_rev:
+        parts.append(f"{sensor.encoder_counts_per_rev} counts/rev")
+    if sensor.noise_std_rad:
+        parts.append(f"noise {sensor.noise_std_rad:g} rad")
+    if sensor.delay_samples:
+        parts.append(f"delay {sensor.delay_samples} samples")
+    return ", ".join(parts)
+
+
 def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
     """A readable table of the run's metrics."""
     def vec(values, fmt=None):
@@ -161,6 +196,7 @@ def format_summary(m: dict, spec: RunSpec, out: Path, wall: float) -> str:
         ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
         ("controller / preset", f"{spec.controller} / {spec.preset}"),
         ("θ̂(0)", f"{spec.theta0_scale:g} · θ"),
+        ("sensor", _sensor_text(spec.sensor)),
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
         ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
         ("settling time (1e-3 rad)", "not settled" if settle is None else f"{settle:.3f} s"),

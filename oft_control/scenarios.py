@@ -20,6 +20,7 @@ from .feasibility import check_feasibility
 from .regressor import BaseParameterRegressor, Regressor, TwoLinkRegressor
 from .results import SimResult
 from .robot import Robot, load_robot
+from .sensing import SensorModel
 from .simulation import SimulationOptions, simulate
 from .trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, MultiSineTrajectory,
                          home_trajectory, paper_trajectory)
@@ -53,6 +54,7 @@ class RunSpec:
         amplitude: amplitude of the ``home`` trajectory, rad (None: 0.2).
         gains: overrides of single gains by `OFTGains` field name, e.g.
             ``{"k_stiffness": [20, 20, 10, 5, 5, 2]}`` (applied after the preset or sizing).
+        sensor: how the controller sees the arm (`SensorModel`; default continuous time).
     """
 
     robot: str = TWO_LINK
@@ -67,6 +69,7 @@ class RunSpec:
     home: tuple[float, ...] | None = None
     amplitude: float | None = None
     gains: dict | None = None
+    sensor: SensorModel = SensorModel()
 
     def to_dict(self) -> dict:
         """JSON-ready copy."""
@@ -75,6 +78,8 @@ class RunSpec:
                 return np.asarray(v, dtype=float).tolist()
             if isinstance(v, dict):
                 return {k: plain(x) for k, x in v.items()}
+            if isinstance(v, SensorModel):
+                return v.to_dict()
             return v
         return {k: plain(v) for k, v in asdict(self).items()}
 
@@ -108,7 +113,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
         if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
             raise ConfigError(f"{field_name} = {list(value)} must hold finite numbers")
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
-    options = SimulationOptions(duration=spec.duration, dt=spec.dt,
+    options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     two_link = robot.name == TWO_LINK and robot.source == "bundled"
     name = spec.trajectory or ("T1" if two_link else HOME_TRAJECTORY_NAME)

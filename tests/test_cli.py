@@ -82,3 +82,19 @@ def test_html_target_that_is_not_html_is_refused(tmp_path, capsys):
                          "--html", str(precious)], capsys)
     assert code == 2 and "is not an .html file" in err
     assert precious.read_text() == "{}" and not (tmp_path / "r").exists()
+
+
+def test_sampled_sensor_options(tmp_path, capsys):
+    """--sample-rate 1000 --encoder-counts 65536: the run is sampled and the config says so."""
+    out = tmp_path / "s"
+    code, stdout, _ = _run(["--duration", "1", "--no-plots", "--out", str(out), "--sample-rate",
+                            "1000", "--encoder-counts", "65536"], capsys)
+    assert code == 0 and "1000 Hz sampled, zero-order hold, 65536 counts/rev" in stdout
+    sensor = json.loads((out / "summary.json").read_text())["config"]["simulation"]["sensor"]
+    assert sensor["sample_rate_hz"] == 1000.0 and sensor["encoder_counts_per_rev"] == 65536
+
+
+def test_encoder_without_sample_rate_is_refused(capsys):
+    """Quantization needs a sample rate: a clear error, exit 2."""
+    code, _, err = _run(["--encoder-counts", "4096"], capsys)
+    assert code == 2 and "need sample_rate_hz" in err
