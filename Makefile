@@ -30,5 +30,8 @@ browser:
 	  $$SUDO apt-get update && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y chromium chromium-driver; \
 	fi
 
+bench: $(STAMP)
+	$(BIN)/oft bench
+
 clean:
 	rm -rf $(VENV) results
