@@ -11,9 +11,9 @@ from oft_control.experiments import script_main
 
 EXPERIMENT = {
     "experiment": {"name": "payload_ur5", "seed": 5, "workers": 2,
-                   "description": "UR5, home trajectory, 10 s, unknown 2 kg payload."},
+                   "description": "UR5, home trajectory, 20 s, unknown 2 kg payload."},
     "robot": {"name": "ur5"},
-    "simulation": {"duration": 10.0, "dt": 0.001, "theta0_scale": 1.0},
+    "simulation": {"duration": 20.0, "dt": 0.001, "theta0_scale": 1.0},
     "sensor": {"sample_rate_hz": 1000.0, "encoder_counts_per_rev": 2 ** 16},
     "perturbation": {"payload_mass_kg": 2.0, "payload_com_m": [0.0, 0.1323, 0.0]},
     "controllers": [{"name": n} for n in ("adaptive_oft", "oft_fixed_model", "pd_fd_gravity",
