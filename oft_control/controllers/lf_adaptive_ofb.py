@@ -55,8 +55,7 @@ class LinearFilterAdaptiveOFB(Controller):
 
     def reference(self, t) -> ReferenceSample:
         r = super().reference(t)
-        y = self.regressor.matrix(r.q, r.qd, r.qdd)
-        yd = self.regressor.time_derivative(r.q, r.qd, r.qdd, r.qddd)
+        y, yd = self.regressor.along_trajectory(self.trajectory, t)
         return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, y, yd)
 
     def initial_state(self, ref0, q_meas0):
