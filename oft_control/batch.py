@@ -230,8 +230,8 @@ def simulate_batch(robot: Robot, controllers: Sequence[Controller],
     for c in controllers:
         check_compatible(robot, c)
     _check_shared_reference(controllers)
-    if threads is None:
-        threads = (os.cpu_count() or 1) if len(controllers) >= 256 else 1
+    if threads is None:       # one ABA thread per worker process; all CPUs for one big batch
+        threads = (os.cpu_count() or 1) if len(controllers) >= 256 and workers == 1 else 1
     threads = int(threads)
     if threads < 1:
         raise ConfigError(f"threads = {threads} must be ≥ 1")

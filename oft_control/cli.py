@@ -366,6 +366,9 @@ def cmd_bench(args) -> int:
     """Run ``oft bench``."""
     from .bench import ROBOTS, run_bench, save_json
     from .errors import ConfigError
+    if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
+        raise ConfigError(f"--json {str(args.json)!r}: expected a file name in an existing "
+                          f"folder")
     robots = [r for r in args.robots.split(",") if r]
     unknown = sorted(set(robots) - set(ROBOTS))
     if unknown:

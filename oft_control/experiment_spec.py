@@ -35,6 +35,7 @@ import itertools
 import json
 import logging
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -248,7 +249,11 @@ def _controller_section(table, where: str) -> ControllerSection:
     if c.preset is not None and c.name not in _OFT_NAMES:
         raise ConfigError(f"{where}.preset: only {list(_OFT_NAMES)} take a gain preset "
                           f"(baseline gains derive from the OFT preset; set [gains] instead)")
-    return dataclasses.replace(c, label=c.label or c.name, gains=c.gains or {},
+    label = c.label or c.name
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", label):
+        raise ConfigError(f"{where}.label = {label!r}: expected letters, digits, '_', '.', '-' "
+                          f"(it names the run's folder)")
+    return dataclasses.replace(c, label=label, gains=c.gains or {},
                                gain_scale=c.gain_scale or {})
 
 
@@ -281,6 +286,10 @@ def parse_experiment(data: dict, source: str = "<experiment>") -> ExperimentSpec
                           raw=copy.deepcopy(data))
     _check_sections(spec)
     for key, values in sweep.items():
+        if str(key).split(".")[0] in ("experiment", "monte_carlo"):
+            raise ConfigError(f"{source}: sweep.{key!r}: experiment.* and monte_carlo.* are "
+                              f"fixed for the whole experiment (sweep robot, trajectory, "
+                              f"simulation, sensor, perturbation or controllers keys)")
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{source}: sweep.{key!r}: expected a non-empty list of values")
         for v in values:                     # each grid value must make a valid file
@@ -295,6 +304,8 @@ def parse_experiment(data: dict, source: str = "<experiment>") -> ExperimentSpec
 def _check_sections(spec: ExperimentSpec) -> None:
     src = spec.source
     e, s, m = spec.experiment, spec.simulation, spec.monte_carlo
+    if e.seed < 0:
+        raise ConfigError(f"{src}: experiment.seed = {e.seed}: expected a whole number ≥ 0")
     if e.workers < 1:
         raise ConfigError(f"{src}: experiment.workers = {e.workers}: expected a whole number ≥ 1")
     if m.runs < 1:
@@ -431,19 +442,21 @@ def child_seed(seed: int, sample: int) -> int:
 def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
     """Every run of the experiment, in index order."""
     runs = []
-    n_c, n_s = len(spec.controllers), spec.monte_carlo.runs
-    for p, point in enumerate(sweep_points(spec)):
+    points = sweep_points(spec)
+    n_c, n_s, n_p = len(spec.controllers), spec.monte_carlo.runs, len(points)
+    for p, point in enumerate(points):
         document = _substituted(spec, point)
         point_spec = _apply_point(spec, point)
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):
-                index = (p * n_s + s) * n_c + c
+                # Sample outermost: adding Monte Carlo samples keeps every earlier run's index.
+                index = (s * n_p + p) * n_c + c
                 runs.append(RunConfig(index=index, run_id=f"{index:05d}-{ctrl.label}",
                                       point_index=p, point=point, sample=s, seed=seed,
                                       label=ctrl.label, controller=ctrl.name,
                                       document=document))
-    return runs
+    return sorted(runs, key=lambda r: r.index)
 
 
 def sensor_model(section: SensorSection, seed: int) -> SensorModel:

@@ -158,8 +158,9 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
                               "pip install 'oft_control[distributed]'") from None
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r} (expected an "
+                              f"address like tcp://host:8786): {exc}") from None
         submit, completed, close = (lambda *a: client.submit(*a, pure=False), as_completed,
                                     client.close)
     else:
@@ -216,7 +217,10 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
                           f"choose a new output folder")
     todo = [r for r in selected if not is_finished(folder, r)]
     validate_runs(spec, todo)              # every error before any run starts (finished runs
-    (folder / "runs").mkdir(parents=True, exist_ok=True)      # were checked when they ran)
+    try:                                   # were checked when they ran)
+        (folder / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the experiment folder {str(folder)!r}: {exc}") from None
     _write_atomic(folder / "experiment.json",
                   json.dumps({"format": "oft_control.experiment", "source": spec.source,
                               "document": spec.raw}, indent=2, default=str) + "\n")

@@ -45,6 +45,10 @@ FINAL_WINDOW_S = 2.0
 """Window of the final-error metric, s (as in `results.compute_metrics`)."""
 
 
+MAX_STEPS = 1e9
+"""Largest number of RK4 steps of one run (a guard against typos such as dt = 1e-30)."""
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """Settings of one run.
@@ -90,6 +94,9 @@ class SimulationOptions:
             raise ConfigError(f"sensor = {self.sensor!r} must be a SensorModel")
         h = self.effective_dt
         steps = self.duration / h
+        if not steps <= MAX_STEPS:
+            raise ConfigError(f"duration {self.duration} s at a step of {h:.3g} s is "
+                              f"{steps:.3g} steps; at most {MAX_STEPS:.0e} are allowed")
         if abs(steps - round(steps)) > 1e-6 * steps:
             what = (f"dt = {h} s" if self.sensor.is_continuous else
                     f"dt = {h} s (= T_s/{self.steps_per_sample} for "

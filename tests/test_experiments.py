@@ -374,3 +374,29 @@ def test_scripts_are_equivalent_to_the_experiment_files(name):
                     "sweep", "monte_carlo"):
         assert getattr(from_code, section) == getattr(from_file, section), section
     assert from_code.experiment.seed == from_file.experiment.seed
+
+
+def test_review_validation_gaps(tmp_path):
+    """A label that names a path, a negative seed and a sweep over experiment.* are refused."""
+    import pytest as _pytest
+    from oft_control.errors import ConfigError as _ConfigError
+    from oft_control.experiment_spec import parse_experiment as _parse
+    base = {"robot": {"name": "two_link"}, "simulation": {"duration": 1.0},
+            "controllers": [{"name": "adaptive_oft"}]}
+    with _pytest.raises(_ConfigError, match=r"controllers\[0\]\.label = '\.\./x'"):
+        _parse({**base, "controllers": [{"name": "adaptive_oft", "label": "../x"}]}, "f.toml")
+    with _pytest.raises(_ConfigError, match="experiment.seed = -1"):
+        _parse({**base, "experiment": {"seed": -1}}, "f.toml")
+    with _pytest.raises(_ConfigError, match="fixed for the whole experiment"):
+        _parse({**base, "sweep": {"experiment.seed": [1, 2]}}, "f.toml")
+
+
+def test_adding_samples_keeps_earlier_run_ids():
+    """Going from 1 to 2 Monte Carlo samples on a 2-point sweep keeps the first runs' ids."""
+    from oft_control.experiment_spec import expand_runs, parse_experiment as _parse
+    doc = {"robot": {"name": "two_link"}, "simulation": {"duration": 1.0},
+           "controllers": [{"name": "adaptive_oft"}],
+           "sweep": {"simulation.theta0_scale": [0.5, 0.8]}}
+    one = {r.run_id: r.digest() for r in expand_runs(_parse({**doc, "monte_carlo": {"runs": 1}}))}
+    two = {r.run_id: r.digest() for r in expand_runs(_parse({**doc, "monte_carlo": {"runs": 2}}))}
+    assert all(two[k] == v for k, v in one.items()) and len(two) == 4
