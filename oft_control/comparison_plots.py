@@ -7,6 +7,7 @@ Like `plots`, this module imports matplotlib; it is imported lazily by `experime
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -37,11 +38,14 @@ def _has_sweep(rows) -> bool:
 
 def _band(ax, t, values, label, color, log=False):
     """Median line and min–max band of `values` (runs × time)."""
-    med = np.median(values, axis=0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # all-NaN columns after divergence
+        med, lo, hi = (np.nanmedian(values, axis=0), np.nanmin(values, axis=0),
+                       np.nanmax(values, axis=0))
     plot = ax.semilogy if log else ax.plot
     plot(t, med, lw=1.1, color=color, label=label)
     if values.shape[0] > 1:
-        ax.fill_between(t, values.min(axis=0), values.max(axis=0), color=color, alpha=0.2, lw=0)
+        ax.fill_between(t, lo, hi, color=color, alpha=0.2, lw=0)
 
 
 _CACHE: dict[str, object] = {}
@@ -54,8 +58,16 @@ def _load(group):
         if key not in _CACHE:
             _CACHE[key] = load_result(Path(key))
         results.append(_CACHE[key])
-    n = min(len(r.t) for r in results)       # diverged runs stop early
-    return results, n
+    longest = max(results, key=lambda r: len(r.t))     # diverged runs stop early
+    return results, longest
+
+
+def _padded(arrays: list[np.ndarray], n: int) -> np.ndarray:
+    """Stack per-run arrays (time first) into (runs, n, …), NaN after a run stopped."""
+    out = np.full((len(arrays), n) + arrays[0].shape[1:], np.nan)
+    for k, a in enumerate(arrays):
+        out[k, :len(a)] = a
+    return out
 
 
 def plot_error_envelopes(groups: dict[str, list[dict]]):
@@ -64,9 +76,9 @@ def plot_error_envelopes(groups: dict[str, list[dict]]):
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
     low = np.inf
     for k, (name, group) in enumerate(groups.items()):
-        results, n = _load(group)
-        t = results[0].t[:n]
-        err = np.array([np.abs(r.tracking_error[:n]).max(axis=1) for r in results])
+        results, longest = _load(group)
+        t = longest.t
+        err = _padded([np.abs(r.tracking_error).max(axis=1) for r in results], len(t))
         _band(ax, t, np.maximum(err, 1e-12), name, colors[k % 10], log=True)
         later = err[:, t >= 0.05 * t[-1]]
         if later.size and np.isfinite(later).any():
@@ -90,10 +102,10 @@ def plot_torque_vs_limit(groups: dict[str, list[dict]]):
     fig, axes = plt.subplots(nj, 1, figsize=(9, 1.9 * nj + 0.8), sharex=True, squeeze=False)
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
     for k, (name, group) in enumerate(groups.items()):
-        results, n = _load(group)
-        tau = np.array([np.abs(r.tau_applied[:n]) for r in results]).max(axis=0)
+        results, longest = _load(group)
+        tau = np.nanmax(_padded([np.abs(r.tau_applied) for r in results], len(longest.t)), axis=0)
         for i, ax in enumerate(axes[:, 0]):
-            ax.plot(results[0].t[:n], tau[:, i], lw=0.7, color=colors[k % 10],
+            ax.plot(longest.t, tau[:, i], lw=0.7, color=colors[k % 10],
                     label=name if i == 0 else None)
     for i, ax in enumerate(axes[:, 0]):
         ax.axhline(first.torque_limit[i], color="r", ls="--", lw=1,
@@ -114,12 +126,12 @@ def plot_theta_convergence(groups: dict[str, list[dict]]):
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
     drawn = 0
     for k, (name, group) in enumerate(groups.items()):
-        results, n = _load(group)
+        results, longest = _load(group)
         if not results[0].theta_hat.size:
             continue
-        rel = np.array([np.linalg.norm(r.theta_hat[:n] - r.theta_true, axis=1)
-                        / max(np.linalg.norm(r.theta_true), 1e-12) for r in results])
-        _band(ax, results[0].t[:n], np.maximum(rel, 1e-12), name, colors[k % 10], log=True)
+        rel = _padded([np.linalg.norm(r.theta_hat - r.theta_true, axis=1)
+                       / max(np.linalg.norm(r.theta_true), 1e-12) for r in results], len(longest.t))
+        _band(ax, longest.t, np.maximum(rel, 1e-12), name, colors[k % 10], log=True)
         drawn += 1
     if not drawn:
         ax.text(0.5, 0.5, "no adaptive controller in this experiment", ha="center",

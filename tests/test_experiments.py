@@ -400,3 +400,22 @@ def test_adding_samples_keeps_earlier_run_ids():
     one = {r.run_id: r.digest() for r in expand_runs(_parse({**doc, "monte_carlo": {"runs": 1}}))}
     two = {r.run_id: r.digest() for r in expand_runs(_parse({**doc, "monte_carlo": {"runs": 2}}))}
     assert all(two[k] == v for k, v in one.items()) and len(two) == 4
+
+
+def test_envelopes_keep_the_longer_runs_after_one_diverged(tmp_path):
+    """One run that stopped at 0.5 s does not cut the 1 s envelope short (NaN-padded)."""
+    from dataclasses import replace as _replace
+    import matplotlib.pyplot as _plt
+    from oft_control.comparison_plots import plot_error_envelopes
+    from oft_control.results import save_result as _save
+    from oft_control.scenarios import RunSpec as _RunSpec, run as _run
+    full = _run(_RunSpec(duration=1.0))
+    k = len(full.t) // 2
+    short = _replace(full, **{f: getattr(full, f)[:k] for f in (
+        "t", "q", "v", "q_desired", "qd_desired", "tau_cmd", "tau_applied", "theta_hat",
+        "filter_output", "controller_state")}, status="diverged")
+    group = [{"folder": _save(full, tmp_path / "a")}, {"folder": _save(short, tmp_path / "b")}]
+    fig = plot_error_envelopes({"adaptive_oft": group})
+    line = fig.axes[0].get_lines()[0]
+    assert line.get_xdata()[-1] == 1.0
+    _plt.close(fig)
