@@ -304,11 +304,24 @@ def _simulate_in_processes(robot, controllers, opts, threads, regressor, workers
     shares = np.array_split(np.arange(len(controllers)), workers)
     per_worker = int(threads) if threads is not None else 1
     start = _time.perf_counter()
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers) as pool:
-        parts = pool.starmap(_chunk, [(robot, [controllers[i] for i in idx],
-                                       [opts[i] for i in idx], per_worker, regressor)
-                                      for idx in shares])
+    # ProcessPoolExecutor, not multiprocessing.Pool: a worker that dies while starting (the
+    # classic spawn pitfall: a script without an ``if __name__ == "__main__":`` guard re-runs
+    # its top level in every child) then fails the call instead of being restarted forever.
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            parts = list(pool.map(_chunk, *zip(*[(robot, [controllers[i] for i in idx],
+                                                  [opts[i] for i in idx], per_worker, regressor)
+                                                 for idx in shares])))
+    except BrokenProcessPool:
+        raise ConfigError(
+            f"the {workers} worker processes of simulate_batch died while starting; a script "
+            f"that uses workers > 1 must run its top-level code under "
+            f"'if __name__ == \"__main__\":' (processes are spawned and re-import the "
+            f"script), or use workers=1") from None
     wall = _time.perf_counter() - start
     raws = [p[0] for p in parts]
     rows = max(r.q.shape[0] for r in raws)

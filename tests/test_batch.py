@@ -228,3 +228,23 @@ def test_worker_processes_give_the_same_batch(arm):
         np.testing.assert_array_equal(two.member(b).q, one.member(b).q)
         np.testing.assert_array_equal(two.member(b).theta_hat, one.member(b).theta_hat)
         assert two.metrics[b]["final_error_rad"] == one.metrics[b]["final_error_rad"]
+
+
+def test_script_without_main_guard_gets_a_clear_error(tmp_path):
+    """workers=2 from a script with no __main__ guard: a clear error, not an endless restart."""
+    import subprocess
+    import sys
+    script = tmp_path / "noguard.py"
+    script.write_text(
+        "import numpy as np\n"
+        "from oft_control import (simulate_batch, SimulationOptions, AdaptiveOFT,\n"
+        "    TwoLinkRegressor, load_robot, paper_trajectory, two_link_preset)\n"
+        "robot = load_robot('two_link'); reg = TwoLinkRegressor()\n"
+        "th = reg.true_parameters(robot)\n"
+        "cs = [AdaptiveOFT(reg, paper_trajectory('T1'), two_link_preset('recommended'), s * th)\n"
+        "      for s in (0.5, 0.8)]\n"
+        "simulate_batch(robot, cs, SimulationOptions(duration=0.2), keep_log=False, workers=2)\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path)
+    assert out.returncode != 0
+    assert 'must run its top-level code under' in out.stderr
