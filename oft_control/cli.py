@@ -12,6 +12,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .errors import OftError
+from .controllers.gains import TWO_LINK_PRESETS
 from .results import check_output_folder, save_result
 from .sensing import SensorModel
 from .scenarios import CONTROLLERS, RunSpec, build_run, fresh_result_dir, simulate_built
@@ -88,7 +89,7 @@ def add_run_parser(sub) -> None:
     p.add_argument("--robot", default="two_link", metavar="NAME_OR_URDF",
                    help="bundled or example-robot-data name (`oft robots`) or a .urdf path "
                         "(default two_link)")
-    p.add_argument("--preset", default="recommended", choices=["recommended", "seed"],
+    p.add_argument("--preset", default="recommended", choices=sorted(TWO_LINK_PRESETS),
                    help="gain preset (default recommended)")
     p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLERS),
                    help="controller (default adaptive_oft)")

@@ -2,7 +2,8 @@
 
     python scripts/reproduce_paper.py [--duration 20]
 
-Rows: recommended from θ̂(0) = 0.8θ and from 0, seed from 0 (T1, limits (150, 15) N·m).
+Rows: recommended from θ̂(0) = 0.8θ and from 0, seed from 0, high_gamma from 0 and 0.8θ
+(T1, limits (150, 15) N·m).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
     args = parser.parse_args()
-    cases = [("recommended", 0.8), ("recommended", 0.0), ("seed", 0.0)]
+    cases = [("recommended", 0.8), ("recommended", 0.0), ("seed", 0.0), ("high_gamma", 0.0),
+             ("high_gamma", 0.8)]
     print("| preset | θ̂(0) | final (rad) | settle (s) | peak applied |τ| (N·m) | clipped (s) |")
     print("|---|---|---|---|---|---|")
     for preset, scale in cases:

@@ -51,3 +51,18 @@ def test_initial_offset_is_recovered():
     assert err[0] == pytest.approx(0.05)
     assert err[r.t >= 3.5].max() < 1e-2
     assert r.status == "ok"
+
+
+def test_high_gamma_preset_settles_from_zero_knowledge():
+    """high_gamma (Γ × 40), θ̂(0) = 0: settles ≈ 1.15 s (< 5 s), final ≈ 2.8e-4 rad, never clipped."""
+    m = run(RunSpec(preset="high_gamma", theta0_scale=0.0)).metrics()
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < 5.0
+    assert m["final_error_rad"] < 1e-3 and m["saturated_fraction"] == 0.0
+
+
+def test_high_gamma_preset_under_1khz_sampling():
+    """high_gamma at 1 kHz with a 16-bit encoder, θ̂(0) = 0: still below 1e-3 rad, never clipped."""
+    from oft_control.sensing import SensorModel
+    m = run(RunSpec(preset="high_gamma", theta0_scale=0.0, sensor=SensorModel(
+        sample_rate_hz=1000.0, encoder_counts_per_rev=2 ** 16))).metrics()
+    assert m["max_error_after_5s_rad"] < 1e-3 and m["saturated_fraction"] == 0.0

@@ -92,6 +92,13 @@ TWO_LINK_PRESETS: dict[str, OFTGains] = {
                             sigma=10.0, filter_pole=np.array([30.0, 30.0]),
                             filter_gain=np.array([90.0, 90.0]),
                             adaptation_gain=10 * _SEED_GAMMA, xi=0.2),
+    # `recommended` with Γ × 40: settles below 1e-3 rad even from θ̂(0) = 0 (≈ 1.15 s), never
+    # clipped, also at 1 kHz. The update law then acts as high-gain feedback (T1 excites the
+    # parameters poorly, θ̂ does not converge to θ), so it amplifies measurement noise.
+    "high_gamma": OFTGains(k_damping=np.array([60.0, 10.0]), k_stiffness=np.array([60.0, 10.0]),
+                           sigma=10.0, filter_pole=np.array([30.0, 30.0]),
+                           filter_gain=np.array([90.0, 90.0]),
+                           adaptation_gain=400 * _SEED_GAMMA, xi=0.2),
 }
 """Gain presets of the two-link reference arm (5-parameter closed-form regressor)."""
 
