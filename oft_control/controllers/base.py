@@ -122,6 +122,34 @@ class Controller(ABC):
         return {"name": self.name}
 
 
+class AdaptiveRegressorController(Controller):
+    """Shared part of the adaptive laws with state (filter states n, parameter integrator p):
+    the size checks of trajectory, regressor and θ̂(0), and the reference with Y_d and Ẏ_d."""
+
+    def _init_adaptive(self, regressor, trajectory: MultiSineTrajectory, theta_initial) -> None:
+        from ..errors import ConfigError
+        if trajectory.num_joints != regressor.num_joints:
+            raise ConfigError(f"trajectory {trajectory.name!r} has {trajectory.num_joints} joints; "
+                              f"the regressor {regressor.num_joints}")
+        self.regressor = regressor
+        self.trajectory = trajectory
+        self.theta_initial = np.asarray(theta_initial, dtype=float)
+        if self.theta_initial.shape[-1:] != (regressor.num_parameters,):
+            raise ConfigError(f"theta_initial has shape {self.theta_initial.shape}; the regressor "
+                              f"has {regressor.num_parameters} parameters")
+
+    @property
+    def state_size(self) -> int:
+        """n filter states + p parameter-integrator states."""
+        return self.num_joints + self.regressor.num_parameters
+
+    def reference(self, t) -> ReferenceSample:
+        """q_d and derivatives with Y_d and Ẏ_d (see `Regressor.along_trajectory`)."""
+        r = super().reference(t)
+        y, yd = self.regressor.along_trajectory(self.trajectory, t)
+        return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, y, yd)
+
+
 class OracleController(Controller):
     """A controller that needs the plant's true velocity (an upper bound, not output feedback)."""
 

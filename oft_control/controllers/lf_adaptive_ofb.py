@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..regressor import Regressor
 from ..trajectory import MultiSineTrajectory
-from .base import Controller, ReferenceSample, matvec, tmatvec
+from .base import AdaptiveRegressorController, matvec, tmatvec
 from .baseline_gains import LinearFilterGains
 
 
-class LinearFilterAdaptiveOFB(Controller):
+class LinearFilterAdaptiveOFB(AdaptiveRegressorController):
     """Adaptive output feedback with a linear velocity filter (unbounded torque by design).
 
     Args:
@@ -38,25 +37,8 @@ class LinearFilterAdaptiveOFB(Controller):
 
     def __init__(self, regressor: Regressor, trajectory: MultiSineTrajectory,
                  gains: LinearFilterGains, theta_initial) -> None:
-        if trajectory.num_joints != regressor.num_joints:
-            raise ConfigError(f"trajectory {trajectory.name!r} has {trajectory.num_joints} joints; "
-                              f"the regressor {regressor.num_joints}")
-        self.regressor = regressor
-        self.trajectory = trajectory
+        self._init_adaptive(regressor, trajectory, theta_initial)
         self.gains = gains.validated(regressor.num_joints, regressor.num_parameters)
-        self.theta_initial = np.asarray(theta_initial, dtype=float)
-        if self.theta_initial.shape != (regressor.num_parameters,):
-            raise ConfigError(f"theta_initial has shape {self.theta_initial.shape}; the regressor "
-                              f"has {regressor.num_parameters} parameters")
-
-    @property
-    def state_size(self) -> int:
-        return self.num_joints + self.regressor.num_parameters
-
-    def reference(self, t) -> ReferenceSample:
-        r = super().reference(t)
-        y, yd = self.regressor.along_trajectory(self.trajectory, t)
-        return ReferenceSample(r.t, r.q, r.qd, r.qdd, r.qddd, y, yd)
 
     def initial_state(self, ref0, q_meas0):
         q_err = ref0.q - np.asarray(q_meas0, float)
