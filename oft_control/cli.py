@@ -294,7 +294,6 @@ def add_robots_parser(sub) -> None:
 
 def cmd_robots(args) -> int:
     """Run ``oft robots``."""
-    from .errors import OftError as _OftError
     from .robot import available_robots, load_robot
 
     entries = available_robots()
@@ -305,7 +304,7 @@ def cmd_robots(args) -> int:
             try:
                 r = load_robot(e.name)
                 line += f"  [{r.nv} joints, limits {', '.join(f'{x:g}' for x in r.effort_limit)} N·m]"
-            except _OftError as exc:
+            except OftError as exc:
                 line += f"  [not loadable: {exc}]"
         print(line)
     print("Floating-base models of example-robot-data are refused; any fixed-base URDF file "

@@ -8,7 +8,7 @@ import os
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -211,8 +211,3 @@ def load_result(folder: Path) -> SimResult:
                      status=summary.get("status", "ok"), message=summary.get("message", ""),
                      config=summary.get("config", {}),
                      wall_time_s=float(summary.get("wall_time_s", float("nan"))))
-
-
-def result_field_names() -> list[str]:
-    """Names of the SimResult attributes (for documentation and tests)."""
-    return [f.name for f in fields(SimResult)]
