@@ -124,8 +124,12 @@ if _HAVE_NUMBA:
         return ci[WORK_OFFSETS + name]
 
     @njit(cache=True)
-    def _control(ci, f, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th):
-        """τ (at f[o_tau:]) and ż (at f[o_zd:]) of one member at grid index gi."""
+    def _control(ci, f, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th, need_tau):
+        """ż (at f[o_zd:]) of one member at grid index gi, and τ (at f[o_tau:]) when
+        `need_tau` (a sampled-data stage holds τ and needs ż only).
+
+        One pass over the rows of Y_d and Ẏ_d (row-major n × p, read contiguously) forms
+        Yᵀq̃ for θ̂ and ż_θ = −Ẏ_dᵀq̃ − ξ Y_dᵀ(tanh ϑ − tanh σq̃) together."""
         n, p = ci[N], ci[P]
         rr = ci[O_REF] + gi * ci[WR]
         oy = rr + n
@@ -146,28 +150,34 @@ if _HAVE_NUMBA:
             f[o_te + j] = te
             f[o_zd + j] = -f[pa + j] * tf
         if ci[ADAPTIVE]:
+            x = f[xi]
+            ozt = o_zd + n
             for l in range(p):
-                acc = 0.0
-                for j in range(n):
-                    acc += f[oy + j * p + l] * f[o_e + j]
-                f[o_th + l] = f[gam + l] * (acc + f[o_z + n + l])
+                f[o_th + l] = 0.0
+                f[ozt + l] = 0.0
+            for j in range(n):
+                ej = f[o_e + j]
+                dj = x * (f[o_tf + j] - f[o_te + j])
+                ry, ryd = oy + j * p, oyd + j * p
+                for l in range(p):
+                    y = f[ry + l]
+                    f[o_th + l] += y * ej
+                    f[ozt + l] -= f[ryd + l] * ej + y * dj
+            if not need_tau:
+                return
+            for l in range(p):
+                f[o_th + l] = f[gam + l] * (f[o_th + l] + f[o_z + n + l])
+        elif not need_tau:
+            return
         else:
             for l in range(p):
                 f[o_th + l] = f[thm + l]
         for j in range(n):
             acc = 0.0
+            ry = oy + j * p
             for l in range(p):
-                acc += f[oy + j * p + l] * f[o_th + l]
+                acc += f[ry + l] * f[o_th + l]
             f[o_tau + j] = acc + (f[kth + j] * f[o_tf + j] + f[ksig + j] * f[o_te + j])
-        if ci[ADAPTIVE]:
-            x = f[xi]
-            for l in range(p):
-                a1 = 0.0
-                a2 = 0.0
-                for j in range(n):
-                    a1 += f[oyd + j * p + l] * f[o_e + j]
-                    a2 += f[oy + j * p + l] * (f[o_tf + j] - f[o_te + j])
-                f[o_zd + n + l] = (-a1) - x * a2
 
     @njit(cache=True)
     def _plant_input(ci, f, o_tau, pvs, pta, lim):
@@ -315,14 +325,14 @@ if _HAVE_NUMBA:
         gi = 2 * (k - k % m) if m and ci[HOLD_REF] else 2 * k
         if m and k % m == 0:
             _read_sensor(ci, f, w, b, k // m)
-            _control(ci, f, par, gi, oqm, ozs, otc, ozd, oe, otf, ote, oth)
+            _control(ci, f, par, gi, oqm, ozs, otc, ozd, oe, otf, ote, oth, True)
             _plant_input(ci, f, otc, pvs, pta, lim)
         elif m:
-            _control(ci, f, par, gi, oqm, ozs, w + _wo(ci, W_TX), ozd, oe, otf, ote, oth)
+            _control(ci, f, par, gi, oqm, ozs, w + _wo(ci, W_TX), ozd, oe, otf, ote, oth, False)
             if ci[FRICTION]:                       # held τ, friction of the new velocity
                 _plant_input(ci, f, otc, pvs, pta, lim)
         else:
-            _control(ci, f, par, gi, pqs, ozs, otc, ozd, oe, otf, ote, oth)
+            _control(ci, f, par, gi, pqs, ozs, otc, ozd, oe, otf, ote, oth, True)
             _plant_input(ci, f, otc, pvs, pta, lim)
         if ci[STREAMING]:
             _accumulate(ci, f, w, b, k, lim)
@@ -351,12 +361,13 @@ if _HAVE_NUMBA:
             gi = 2 * (k - k % m)
         if m:
             _control(ci, f, par, gi, w + _wo(ci, W_QM), ozs, w + _wo(ci, W_TX), ozd + s * nz,
-                     oe, otf, ote, oth)
+                     oe, otf, ote, oth, False)
             if ci[FRICTION]:
                 _plant_input(ci, f, w + _wo(ci, W_TC), pvs, pta, lim)
         else:
             # τ_cmd of the step start stays in W_TC for the log; stages use the scratch W_TX
-            _control(ci, f, par, gi, pqs, ozs, w + _wo(ci, W_TX), ozd + s * nz, oe, otf, ote, oth)
+            _control(ci, f, par, gi, pqs, ozs, w + _wo(ci, W_TX), ozd + s * nz, oe, otf, ote, oth,
+                     True)
             _plant_input(ci, f, w + _wo(ci, W_TX), pvs, pta, lim)
 
     @njit(cache=True)
