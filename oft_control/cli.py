@@ -635,6 +635,9 @@ def add_tune_parser(sub) -> None:
     p.add_argument("--torque-headroom", type=non_negative_float, default=0.1, metavar="H",
                    help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
                         "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
+    p.add_argument("--error-margin", type=non_negative_float, default=0.3, metavar="M",
+                   help="penalise a worst final error above (1 − M)·1e-3 rad, so that fresh "
+                        "Monte Carlo draws still settle (default 0.3; 0: only settling counts)")
     p.add_argument("--sampler", default="auto", choices=["auto", "cmaes", "tpe"],
                    help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
     p.add_argument("--space-override", action="append", default=[],
@@ -677,6 +680,7 @@ def _tune(args) -> int:
                           overrides=dict(parse_override(t) for t in args.space_override),
                           sampler=args.sampler,
                           torque_headroom=args.torque_headroom,
+                          error_margin=args.error_margin,
                           study_dir=args.study_dir or out.with_name(out.stem + ".study"))
     print(f"oft tune: building {spec.robot} and {args.monte_carlo} Monte Carlo members …",
           file=sys.stderr, flush=True)

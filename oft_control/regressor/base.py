@@ -5,6 +5,7 @@ regressor is (n, p) or (T, n, p).
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -40,10 +41,33 @@ class Regressor(ABC):
         return self.true_parameters(robot)
 
     def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
-        """(Y_d, Ẏ_d) at the times t (s) of a desired trajectory, shapes (T, n, p)."""
+        """(Y_d, Ẏ_d) at the times t (s) of a desired trajectory, shapes (T, n, p), read-only.
+
+        The last result is kept per regressor (outside the object: it is neither pickled nor
+        compared): the batches of ``oft tune`` and of a Monte Carlo set ask for the same
+        trajectory on the same grid again and again, and the precompute (≈ 0.5 s for a 20 s
+        UR5 grid) is then paid once per process.
+        """
+        t = np.asarray(t, dtype=float)
+        key = trajectory.to_dict()
+        last = _LAST_ALONG.get(self)
+        if last is not None and last[0] == key and np.array_equal(last[1], t):
+            return last[2]
+        y, y_dot = self._along_trajectory(trajectory, t)
+        for a in (y, y_dot):
+            a.flags.writeable = False
+        _LAST_ALONG[self] = (key, t.copy(), (y, y_dot))
+        return y, y_dot
+
+    def _along_trajectory(self, trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`along_trajectory` without the memo; subclasses with a faster path override this."""
         s = trajectory.evaluate(t)
         return (self.matrix(s.q, s.qd, s.qdd),
                 self.time_derivative(s.q, s.qd, s.qdd, s.qddd))
+
+
+_LAST_ALONG: "weakref.WeakKeyDictionary[Regressor, tuple]" = weakref.WeakKeyDictionary()
+"""regressor → (trajectory.to_dict(), t, (Y_d, Ẏ_d)) of its last `along_trajectory` call."""
 
 
 def _as_batch(*arrays) -> tuple[bool, list[np.ndarray]]:

@@ -127,7 +127,7 @@ class BaseParameterRegressor(Regressor):
                 np.take(regressor(model, data, q[k], v[k], a[k]), cols, axis=1, out=out[k])
         return out[0] if single else out
 
-    def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
+    def _along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
         """(Y_d, Ẏ_d) on a time grid; on a uniform grid Ẏ_d is a 4th-order central difference.
 
         On a uniform grid of ≥ 5 points (the simulator's steps and half-steps) Y_d is evaluated
@@ -138,10 +138,10 @@ class BaseParameterRegressor(Regressor):
         """
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or t.size < 5:
-            return super().along_trajectory(trajectory, t)
+            return super()._along_trajectory(trajectory, t)
         h = (t[-1] - t[0]) / (t.size - 1)
         if not h > 0 or np.max(np.abs(np.diff(t) - h)) > 1e-9 * max(h, abs(t[-1])):
-            return super().along_trajectory(trajectory, t)
+            return super()._along_trajectory(trajectory, t)
         wide = t[0] + h * np.arange(-2, t.size + 2)
         s = trajectory.evaluate(wide)
         y = self.matrix(s.q, s.qd, s.qdd)

@@ -108,9 +108,9 @@ class FrictionAwareRegressor(Regressor):
         return np.concatenate([self.base.time_derivative(q, v, a, jerk),
                                self.friction_column_rates(v, a, jerk)], axis=-1)
 
-    def along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
+    def _along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:
         """(Y_d, Ẏ_d): the base regressor's own (fast) path, with the exact columns appended."""
-        y, y_dot = self.base.along_trajectory(trajectory, t)
+        y, y_dot = self.base._along_trajectory(trajectory, t)   # not memoised twice
         s = trajectory.evaluate(t)
         return (np.concatenate([y, self.friction_columns(s.qd, s.qdd)], axis=-1),
                 np.concatenate([y_dot, self.friction_column_rates(s.qd, s.qdd, s.qddd)],

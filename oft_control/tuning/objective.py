@@ -4,7 +4,10 @@ Score (seconds-like, smaller is better) of a candidate from the metrics of its M
 members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
 
 * every member settled (below 1e-3 rad from some time on, and for at least the final 2 s,
-  docs/theory.md §9): the worst settling time, s (< D − 2);
+  docs/theory.md §9): the worst settling time, s (< D − 2); plus, when the worst final error
+  e_f (max over the last 2 s) is above (1 − m)·1e-3 rad with m the error margin,
+  D · (e_f / 1e-3 rad − (1 − m)) / m — a candidate that only just settles (e_f ≈ 1e-3 rad)
+  scores like an unsettled one, since a fresh Monte Carlo draw will not settle;
 * some member not settled: D + min(e_f / 1e-3 rad, 100) with e_f the worst final error (RMS
   norm over the last 2 s) — always above any settled score, at most P;
 * the largest commanded torque of some member in the headroom band (1 − h) τ_max < |τ| ≤ τ_max
@@ -31,6 +34,8 @@ SETTLE_THRESHOLD_RAD = 1e-3
 """The error bound of the settling time (docs/theory.md §9), rad."""
 TORQUE_HEADROOM = 0.1
 """Default h: commanded torques above (1 − h) τ_max are penalised (see the module docstring)."""
+ERROR_MARGIN = 0.3
+"""Default m: worst final errors above (1 − m)·1e-3 rad are penalised (the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -62,13 +67,18 @@ class Score:
         return dict(self.__dict__)
 
 
-def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROOM) -> Score:
+def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROOM,
+          error_margin: float = ERROR_MARGIN) -> Score:
     """The score of one candidate from its members' metrics (`BatchResult.metrics` entries);
-    `headroom` h in [0, 1) of the torque band that is penalised."""
+    `headroom` h in [0, 1) of the torque band that is penalised, `error_margin` m in [0, 1)
+    of the error band below 1e-3 rad that the worst final error should stay out of."""
     if not metrics:
         raise ConfigError("a candidate needs at least one Monte Carlo member")
     if not 0 <= headroom < 1:
         raise ConfigError(f"torque headroom {headroom!r}: expected a fraction in [0, 1)")
+    if not 0 <= error_margin < 1:
+        raise ConfigError(f"error margin {error_margin!r}: expected a fraction in [0, 1) "
+                          f"(0.3: final errors above 0.7e-3 rad are penalised)")
     failed = sum(1 for m in metrics if m["status"] != "ok"
                  or not math.isfinite(m["final_error_rad"]))
     settle = [m["settling_time_s"] for m in metrics]
@@ -88,6 +98,9 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
     else:
         value = (worst_settle if worst_settle is not None
                  else duration + min(worst_final / SETTLE_THRESHOLD_RAD, 100.0))
+        close = worst_final / SETTLE_THRESHOLD_RAD - (1.0 - error_margin)
+        if worst_settle is not None and error_margin > 0 and close > 0:
+            value += duration * close / error_margin
         excess = ratio - (1.0 - headroom)
         if clipped > 0:
             value += 3.0 * top * (1.0 + clipped)
@@ -126,11 +139,11 @@ class Evaluator:
     """
 
     def __init__(self, setup, members: list, duration: float, workers: int = 1,
-                 headroom: float = TORQUE_HEADROOM) -> None:
+                 headroom: float = TORQUE_HEADROOM, error_margin: float = ERROR_MARGIN) -> None:
         if isinstance(workers, bool) or int(workers) != workers or workers < 1:
             raise ConfigError(f"workers = {workers!r}: expected a whole number ≥ 1")
         self.setup, self.members, self.duration = setup, members, duration
-        self.headroom = headroom
+        self.headroom, self.error_margin = headroom, error_margin
         self.workers = min(int(workers), len(members))
         self._pool = None
 
@@ -161,4 +174,5 @@ class Evaluator:
 
     def scores(self, gains: list) -> list[Score]:
         """One `Score` per candidate."""
-        return [score(ms, self.duration, self.headroom) for ms in self.member_metrics(gains)]
+        return [score(ms, self.duration, self.headroom, self.error_margin)
+                for ms in self.member_metrics(gains)]

@@ -75,7 +75,8 @@ def markdown(result, preset: PresetFile, figure: str | None) -> str:
              f"{result.trials} trials ({result.task.request.batch} per batch, sampler "
              f"{result.sampler}), each judged by the worst of {req.monte_carlo} Monte Carlo "
              f"members (±10 % plant parameters, noise seeds, initial offsets), commanded "
-             f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit penalised; "
+             f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit and worst "
+             f"final errors above {1 - req.error_margin:.2g}e-3 rad penalised; "
              f"{result.elapsed_s:.0f} s of search.", "", "## Best", ""]
     lines += _figures(result.best)
     lines += ["", "Gains:", "", "| gain | value |", "|---|---|"]

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..experiments.run_spec import RunSpec, build_run
 from .monte_carlo import monte_carlo_members
-from .objective import TORQUE_HEADROOM, Evaluator, Score
+from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score
 from .space import GainContext, SearchSpace
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,8 @@ class TuneRequest:
         sampler: ``auto`` (CMA-ES, TPE for tiny budgets), ``cmaes`` or ``tpe``.
         torque_headroom: h: commanded torques above (1 − h) τ_max are penalised
             (`objective.score`).
+        error_margin: m: worst final errors above (1 − m)·1e-3 rad are penalised
+            (`objective.score`).
     """
 
     spec: RunSpec
@@ -66,6 +68,7 @@ class TuneRequest:
     overrides: dict = field(default_factory=dict)
     sampler: str = "auto"
     torque_headroom: float = TORQUE_HEADROOM
+    error_margin: float = ERROR_MARGIN
 
     def fingerprint(self) -> dict:
         """What must match for a study to be resumed."""
@@ -74,6 +77,7 @@ class TuneRequest:
                 "sensor", "adapt_friction", "home", "amplitude")
         return {"task": {k: spec[k] for k in keep}, "monte_carlo": self.monte_carlo,
                 "seed": self.seed, "batch": self.batch, "torque_headroom": self.torque_headroom,
+                "error_margin": self.error_margin,
                 "overrides": {k: list(v) for k, v in sorted(self.overrides.items())}}
 
 
@@ -126,6 +130,10 @@ def prepare(request: TuneRequest) -> Task:
         raise ConfigError(f"torque headroom {request.torque_headroom!r}: expected a fraction "
                           f"in [0, 1) (0.1: commanded torques above 90 % of the limit are "
                           f"penalised)", value=request.torque_headroom)
+    if not 0 <= request.error_margin < 1:
+        raise ConfigError(f"error margin {request.error_margin!r}: expected a fraction in "
+                          f"[0, 1) (0.3: worst final errors above 0.7e-3 rad are penalised)",
+                          value=request.error_margin)
     if request.sampler not in ("auto", "cmaes", "tpe"):
         raise ConfigError(f"sampler {request.sampler!r}: valid: auto, cmaes, tpe")
     if request.sampler == "cmaes" and not cmaes_installed():
@@ -256,7 +264,7 @@ def run_study(task: Task, on_batch: Callable[[int, float], None] | None = None,
                        best=_best_value(study))
     try:
         with Evaluator(task.built.setup, task.members, duration, request.workers,
-                       request.torque_headroom) as ev:
+                       request.torque_headroom, request.error_margin) as ev:
             while done < request.trials:
                 start = time.perf_counter()
                 k = min(request.batch, request.trials - done)

@@ -26,4 +26,5 @@ def verify_preset(task, path: Path) -> tuple[Score, list[dict]]:
     with Evaluator(setup, task.members, task.request.spec.duration,
                    task.request.workers) as ev:
         metrics = ev.member_metrics([gains])[0]
-    return score(metrics, task.request.spec.duration, task.request.torque_headroom), metrics
+    return score(metrics, task.request.spec.duration, task.request.torque_headroom,
+                 task.request.error_margin), metrics

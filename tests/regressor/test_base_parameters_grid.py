@@ -41,3 +41,26 @@ def test_non_uniform_grid_uses_the_exact_form(two_link):
     _, y_dot = reg.along_trajectory(traj, t)
     s = traj.evaluate(t)
     np.testing.assert_array_equal(y_dot, reg.time_derivative(s.q, s.qd, s.qdd, s.qddd))
+
+
+def test_along_trajectory_keeps_its_last_result_per_regressor(two_link):
+    """The second call on the same trajectory and grid returns the same (read-only) arrays;
+    another grid, another trajectory or another regressor object computes afresh, and a
+    pickled regressor does not carry the arrays (a 20 s UR5 grid holds ≈ 140 MB)."""
+    import pickle
+
+    reg = BaseParameterRegressor(two_link)
+    pickled_before = len(pickle.dumps(reg))
+    t = np.linspace(0.0, 2.0, 4001)
+    y, y_dot = reg.along_trajectory(paper_trajectory("T1"), t)
+    again = reg.along_trajectory(paper_trajectory("T1"), t.copy())
+    assert again[0] is y and again[1] is y_dot
+    assert not y.flags.writeable and not y_dot.flags.writeable
+    other_grid = reg.along_trajectory(paper_trajectory("T1"), t[:2001])
+    assert other_grid[0] is not y and other_grid[0].shape[0] == 2001
+    other_traj, _ = reg.along_trajectory(paper_trajectory("T2"), t)
+    assert np.abs(other_traj - y).max() > 1e-3
+    fresh, fresh_dot = BaseParameterRegressor(two_link).along_trajectory(paper_trajectory("T1"), t)
+    np.testing.assert_array_equal(fresh, y)
+    np.testing.assert_array_equal(fresh_dot, y_dot)
+    assert len(pickle.dumps(reg)) < pickled_before + 1000      # Pinocchio data: a few bytes

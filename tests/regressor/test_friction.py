@@ -132,12 +132,12 @@ def test_fast_along_trajectory_equals_slow_path(ur5, ur5_base):
 
 
 def test_two_link_along_trajectory_equals_generic(closed_form):
-    """Closed-form base: along_trajectory = Regressor.along_trajectory (matrix + derivative)."""
+    """Closed-form base: along_trajectory = the generic path (matrix + derivative, unmemoised)."""
     reg = FrictionAwareRegressor(closed_form)
     traj = paper_trajectory("T1")
     t = np.linspace(0, 2, 41)
     y, y_dot = reg.along_trajectory(traj, t)
-    y2, y_dot2 = Regressor.along_trajectory(reg, traj, t)
+    y2, y_dot2 = Regressor._along_trajectory(reg, traj, t)
     np.testing.assert_array_equal(y, y2)
     np.testing.assert_array_equal(y_dot, y_dot2)
     y0, yd0 = reg.along_trajectory(traj, 0.5)

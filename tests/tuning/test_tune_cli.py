@@ -86,6 +86,7 @@ def test_preset_of_another_robot_is_refused(tmp_path, capsys):
     (["--space-override", "stiffness=1,2"], "'stiffness': unknown name"),
     (["--torque-limit", "150,5"], "joint2 needs"),
     (["--out", "p.txt"], "ending in .toml"),
+    (["--error-margin", "1"], "error margin 1.0: expected a fraction in [0, 1)"),
 ])
 def test_tune_refuses_bad_input_with_exit_2(tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)

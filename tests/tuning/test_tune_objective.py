@@ -46,6 +46,17 @@ def test_headroom_clipping_and_failure_are_penalised_in_tiers():
         score([_m(1.2, 2e-4)], 6.0, headroom=1.0)
 
 
+def test_a_final_error_close_to_the_bound_is_penalised_by_the_error_margin():
+    """D = 6 s, m = 0.3: worst final error 9e-4 rad is 0.2 into the band (0.9 − 0.7), so
+    1.2 + 6·0.2/0.3 = 5.2; 7e-4 rad or m = 0 leave 1.2; the penalty grows to D at the bound."""
+    assert score([_m(1.2, 9e-4)], 6.0).value == pytest.approx(5.2)
+    assert score([_m(1.2, 9e-4)], 6.0, error_margin=0.0).value == 1.2
+    assert score([_m(1.2, 7e-4), _m(0.5, 1e-4)], 6.0).value == pytest.approx(1.2)
+    assert score([_m(1.2, 0.999999e-3)], 6.0).value == pytest.approx(7.2, abs=1e-4)
+    with pytest.raises(ConfigError, match="error margin 1.0"):
+        score([_m(1.2, 2e-4)], 6.0, error_margin=1.0)
+
+
 @pytest.fixture(scope="module")
 def built():
     return build_run(RunSpec(theta0_scale=0.0, duration=2.0,

@@ -59,6 +59,7 @@ def test_study_of_another_task_is_refused(tmp_path):
 @pytest.mark.parametrize("kw, message", [
     (dict(monte_carlo=0), "monte carlo size 0: expected a whole number ≥ 1"),
     (dict(overrides={"gain": (1.0, 2.0)}), "'gain': unknown name"),
+    (dict(error_margin=1.5), r"error margin 1.5: expected a fraction in \[0, 1\)"),
     (dict(spec=RunSpec(theta0_scale=0.0, duration=2.0, torque_limit=(150.0, 5.0))),
      "joint2 needs"),
 ])
