@@ -30,7 +30,7 @@ import numpy as np
 
 from ..controllers.base import Controller
 from ..errors import ConfigError
-from ..results.metrics import metrics_from_accumulators
+from ..results.metrics import PEAK_CMD, metrics_from_accumulators
 from ..regressor.base import Regressor
 from ..results.sim_result import SimResult
 from ..model.robot import Robot
@@ -296,9 +296,11 @@ def _simulate_in_processes(robot, controllers, opts, threads, regressor, workers
     # its top level in every child) then fails the call instead of being restarted forever.
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            parts = list(pool.map(_chunk, *zip(*[(robot, [controllers[i] for i in idx],
-                                                  [opts[i] for i in idx], per_worker, regressor)
-                                                 for idx in shares])))
+            futures = pool.map(_chunk, *zip(*[(robot, [controllers[i] for i in idx],
+                                               [opts[i] for i in idx], per_worker, regressor)
+                                              for idx in shares]))
+            plan = make_plan(robot.robot, controllers[0], opts[0])   # while the workers run
+            parts = list(futures)
     except BrokenProcessPool:
         raise ConfigError(
             f"the {workers} worker processes of simulate_batch died while starting; a script "
@@ -320,7 +322,6 @@ def _simulate_in_processes(robot, controllers, opts, threads, regressor, workers
     metrics = [m for p in parts for m in p[1]]
     for m in metrics:
         m["wall_time_s"] = wall
-    plan = make_plan(robot.robot, controllers[0], opts[0])
     return BatchResult(metrics=metrics, wall_time_s=wall, backend=raw.backend,
                        log_every=opts[0].log_every, plan=plan, raw=raw, robot=robot,
                        controllers=list(controllers), options=list(opts), regressor=regressor)
@@ -332,7 +333,7 @@ def _member_metrics(plan: Plan, raw: RawRun, b: int, controller: Controller,
     n = plan.n
     acc = raw.stream[b]
     last = int(raw.last_step[b])
-    status, message = run_status(plan, raw, b, acc[6:6 + n])
+    status, message = run_status(plan, raw, b, acc[PEAK_CMD:PEAK_CMD + n])
     theta_final: list = []
     rows = int(raw.rows[b])
     if rows:

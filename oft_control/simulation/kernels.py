@@ -27,7 +27,14 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from ..results.metrics import SETTLE_TOLERANCE_RAD
+from ..results.metrics import (AFTER, BELOW, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
+                               SETTLE_TOLERANCE_RAD, SUM_SQ)
+
+if (LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, BELOW, PEAK_CMD) != tuple(range(8)):
+    # numba bakes these columns into its cached machine code and re-compiles only when this
+    # file changes: a new metrics.STREAM_FIELDS layout must be written here too.
+    raise RuntimeError("results.metrics.STREAM_FIELDS changed; update simulation/kernels.py "
+                       "(_accumulate and this check) with it")
 from .sensor import MeasurementNoise, SensorModel
 
 log = logging.getLogger(__name__)
@@ -279,7 +286,8 @@ if _HAVE_NUMBA:
 
     @njit(cache=True)
     def _accumulate(ci, f, w, b, k, lim):
-        """`metrics.accumulate` of step k for member b (τ_cmd in the work row, τ_a its clip)."""
+        """`metrics.accumulate` of step k for member b (τ_cmd in the work row, τ_a its clip);
+        the columns are those of `metrics.STREAM_FIELDS` (compile-time constants)."""
         n = ci[N]
         mt = ci[O_MET] + b * ci[WM]
         oq, otc = w + _wo(ci, W_Q), w + _wo(ci, W_TC)
@@ -294,21 +302,24 @@ if _HAVE_NUMBA:
             tcj = abs(f[otc + j])
             if tcj > f[lim + j]:
                 sat = True
-            if tcj > f[mt + 6 + j]:
-                f[mt + 6 + j] = tcj
+            if tcj > f[mt + PEAK_CMD + j]:
+                f[mt + PEAK_CMD + j] = tcj
             taj = abs(min(max(f[otc + j], -f[lim + j]), f[lim + j]))
-            if taj > f[mt + 6 + n + j]:
-                f[mt + 6 + n + j] = taj
+            if taj > f[mt + PEAK_CMD + n + j]:
+                f[mt + PEAK_CMD + n + j] = taj
         if err >= f[S_TOL]:
-            f[mt] = k
-        f[mt + 1] += sq
-        if k >= ci[K_FINAL] and err > f[mt + 2]:
-            f[mt + 2] = err
-        if k >= ci[K_AFTER] and err > f[mt + 3]:
-            f[mt + 3] = err
+            f[mt + LAST_ABOVE] = k
+            f[mt + BELOW] = 0.0
+        elif err > f[mt + BELOW]:
+            f[mt + BELOW] = err
+        f[mt + SUM_SQ] += sq
+        if k >= ci[K_FINAL] and err > f[mt + FINAL]:
+            f[mt + FINAL] = err
+        if k >= ci[K_AFTER] and err > f[mt + AFTER]:
+            f[mt + AFTER] = err
         if sat:
-            f[mt + 4] += 1
-        f[mt + 5] += 1
+            f[mt + SATURATED] += 1
+        f[mt + SAMPLES] += 1
 
     @njit(cache=True)
     def _step_start(ci, f, w, b, k, par, pqs, pvs, pta, lim):

@@ -376,6 +376,14 @@ def test_shipped_experiment_files_match_the_issue():
     assert mc.sensor.noise_std_rad > 0
     ur5 = files["payload_ur5"]
     assert ur5.robot.name == "ur5" and ur5.perturbation.payload_mass_kg == 2.0
+    for arm in ("ur5", "panda"):          # the tuned presets' check: ≥ 20 members, θ̂(0) = 0
+        tuned = files[f"monte_carlo_tuned_{arm}"]
+        assert tuned.robot.name == arm and tuned.monte_carlo.runs >= 20
+        assert tuned.simulation.theta0_scale == 0.0 and tuned.simulation.duration == 20.0
+        assert tuned.sensor.sample_rate_hz == 1000 and tuned.sensor.encoder_counts_per_rev == 2 ** 16
+        (c,) = tuned.controllers
+        assert (ROOT / "experiments" / c.preset_file).resolve() == \
+            (ROOT / "examples" / "presets" / f"{arm}_16bit.toml").resolve()
 
 
 def test_payload_ur5_builds_when_the_ur5_loads():
