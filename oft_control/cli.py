@@ -644,7 +644,8 @@ def add_tune_parser(sub) -> None:
                    help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
     p.add_argument("--space-override", action="append", default=[],
                    metavar="NAME=LO,HI", help="search range of one dimension (k_total, k_split, "
-                   "sigma, filter_pole, b_over_sigma, xi_fraction, gamma_scale, gamma_friction); "
+                   "sigma, filter_pole, b_over_sigma, xi_fraction, gamma_scale, cap_omega, "
+                   "gamma_friction); "
                    "repeatable")
     p.add_argument("--out", type=Path, default=Path("tuned.toml"), metavar="PRESET.toml",
                    help="preset file to write (default tuned.toml); the report and the "

@@ -7,9 +7,11 @@ Enforced conditions (each holds for every point of the space, not only the optim
   K_ϑ,i + K_σ,i ≤ k_total · margin_i ≤ margin_i. The feedforward Y_d θ̂ is then the only term
   that can push sat(τ) into clipping; whether it does is judged by the objective (any clipped
   member is heavily penalised, `objective.score`).
-* **Inertia cap** (§4, `sizing.margin_sized_gains`): K_ϑ,i, K_σ,i ≤ M_ii(q_0) ω² / (B + σ) with
-  the sizing's ω (80 rad/s), which keeps the filter mode √(K(B+σ)/M) far below a 1 kHz
-  sampling rate.
+* **Inertia cap** (§4, `sizing.margin_sized_gains`): K_ϑ,i, K_σ,i ≤ M_ii(q_0) ω² / (B + σ),
+  which keeps the filter mode √(K(B+σ)/M) below ω. ω is searched (cap_omega, 40–250 rad/s;
+  the sizing's default is 80): a light wrist joint (the Panda's joint 7, M_77 ≈ 0.007 kg·m²)
+  gets K ≈ 0.35 N·m at 80 rad/s and tracks within a hair of 1e-3 rad; 250 rad/s keeps
+  ω·T_s ≤ 0.25 at a 1 kHz sampling rate.
 * **Filter and update gains** (§4): B = b_over_sigma · σ with b_over_sigma > 1, so B > σ; and
   ξ = xi_fraction · min_i A_i/B_i with xi_fraction < 1, so ξ < min A/B.
 * Γ = gamma_scale · Γ_sized: one global factor on the margin-sized Γ (Γ_i ∝ |θ_i|, §4), plus
@@ -17,7 +19,7 @@ Enforced conditions (each holds for every point of the space, not only the optim
   are searched on a log scale; Γ > 0 always.
 
 K_ϑ and K_σ are shared fractions of each joint's own margin (k_total, k_split), and A, B, σ,
-ξ are shared by all joints: the dimension stays 7 (8 with friction) whatever the arm.
+ξ, ω are shared by all joints: the dimension stays 8 (9 with friction) whatever the arm.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..controllers.gains import OFTGains
-from ..controllers.sizing import GainSizing, inertia_cap
+from ..controllers.sizing import inertia_cap
 from ..errors import ConfigError
 
 
@@ -63,13 +65,15 @@ DIMENSIONS: tuple[Dimension, ...] = (
     Dimension("b_over_sigma", 1.2, 40.0, True, "B / σ; > 1 is the condition B > σ"),
     Dimension("xi_fraction", 0.05, 0.95, False, "ξ / min(A/B); < 1 is the condition ξ < A/B"),
     Dimension("gamma_scale", 0.1, 300.0, True, "factor on the margin-sized Γ"),
+    Dimension("cap_omega", 40.0, 250.0, True,
+              "ω of the inertia cap K_i ≤ M_ii ω² / (B + σ), rad/s"),
 )
 FRICTION_DIMENSION = Dimension("gamma_friction", 0.1, 300.0, True,
                                "factor on the margin-sized Γ of the friction columns")
 HARD_BOUNDS = {"k_total": (0.0, 1.0), "k_split": (0.0, 1.0), "sigma": (0.0, 1e4),
                "filter_pole": (0.0, 1e5), "b_over_sigma": (1.0, 1e4),
                "xi_fraction": (0.0, 1.0), "gamma_scale": (0.0, 1e6),
-               "gamma_friction": (0.0, 1e6)}
+               "gamma_friction": (0.0, 1e6), "cap_omega": (0.0, 1e4)}
 """Ranges an override may not leave: they are the enforced conditions (open at 0 and at the
 condition's bound: k_total ≤ 1, b_over_sigma > 1, xi_fraction < 1)."""
 _OPEN_HIGH = {"xi_fraction"}
@@ -85,14 +89,12 @@ class GainContext:
         inertia: M_ii at the trajectory's offset posture, kg·m² per joint.
         gamma_sized: the margin-sized Γ of the model's parameters (`margin_sized_gains`).
         gamma_friction: the margin-sized Γ of the friction columns (empty without friction).
-        omega: ω of the inertia cap, rad/s.
     """
 
     margin: np.ndarray
     inertia: np.ndarray
     gamma_sized: np.ndarray
     gamma_friction: np.ndarray
-    omega: float = GainSizing().omega
 
 
 @dataclass(frozen=True)
@@ -145,7 +147,7 @@ class SearchSpace:
         sigma = float(point["sigma"])
         b = float(point["b_over_sigma"]) * sigma
         a = float(point["filter_pole"])
-        cap = inertia_cap(ctx.inertia, ctx.omega, b, sigma)
+        cap = inertia_cap(ctx.inertia, float(point["cap_omega"]), b, sigma)
         total = float(point["k_total"]) * margin
         k_damping = np.minimum(float(point["k_split"]) * total, cap)
         k_stiffness = np.minimum((1.0 - float(point["k_split"])) * total, cap)

@@ -78,7 +78,9 @@ class TuneRequest:
         return {"task": {k: spec[k] for k in keep}, "monte_carlo": self.monte_carlo,
                 "seed": self.seed, "batch": self.batch, "torque_headroom": self.torque_headroom,
                 "error_margin": self.error_margin,
-                "overrides": {k: list(v) for k, v in sorted(self.overrides.items())}}
+                "overrides": {k: list(v) for k, v in sorted(self.overrides.items())},
+                "space": SearchSpace.default(bool(self.spec.adapt_friction),
+                                             self.overrides).names}
 
 
 @dataclass
@@ -174,7 +176,7 @@ def default_point(space: SearchSpace) -> dict[str, float]:
     point = {"k_total": 2 * s.share, "k_split": 0.5, "sigma": s.sigma,
              "filter_pole": s.filter_pole, "b_over_sigma": s.filter_gain / s.sigma,
              "xi_fraction": s.xi * s.filter_gain / s.filter_pole, "gamma_scale": 1.0,
-             "gamma_friction": 1.0}
+             "gamma_friction": 1.0, "cap_omega": s.omega}
     return {d.name: float(np.clip(point[d.name], d.low, d.high)) for d in space.dimensions}
 
 

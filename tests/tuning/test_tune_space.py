@@ -32,7 +32,7 @@ def test_every_point_satisfies_the_enforced_conditions(context):
         g = space.gains(point, context)
         k_d, k_s = np.asarray(g.k_damping), np.asarray(g.k_stiffness)
         a, b = np.asarray(g.filter_pole), np.asarray(g.filter_gain)
-        cap = context.inertia * context.omega ** 2 / (b + g.sigma)
+        cap = context.inertia * point["cap_omega"] ** 2 / (b + g.sigma)
         assert np.all(k_d + k_s <= context.margin + 1e-12)
         assert np.all(k_d <= cap + 1e-12) and np.all(k_s <= cap + 1e-12)
         assert np.all(b > g.sigma)
@@ -42,23 +42,26 @@ def test_every_point_satisfies_the_enforced_conditions(context):
 
 
 def test_a_point_maps_to_the_hand_computed_gains():
-    """margin (10, 2) N·m, inertia (1, 0.01) kg·m², ω = 80: k_total 0.5, k_split 0.4 give
+    """margin (10, 2) N·m, inertia (1, 0.01) kg·m², ω = 80 rad/s: k_total 0.5, k_split 0.4 give
     K_ϑ = (2, 0.4), K_σ = (3, 0.6) N·m; σ = 10 and B/σ = 9 give B = 90 and the cap of joint 2
     0.01·6400/100 = 0.64 N·m (not binding); ξ = 0.5·A/B = 0.5·30/90 = 1/6; Γ = 2·(1, 3)."""
     ctx = GainContext(margin=np.array([10.0, 2.0]), inertia=np.array([1.0, 0.01]),
                       gamma_sized=np.array([1.0, 3.0]), gamma_friction=np.array([]))
     g = SearchSpace.default().gains({"k_total": 0.5, "k_split": 0.4, "sigma": 10.0,
                                      "filter_pole": 30.0, "b_over_sigma": 9.0,
-                                     "xi_fraction": 0.5, "gamma_scale": 2.0}, ctx)
+                                     "xi_fraction": 0.5, "gamma_scale": 2.0,
+                                     "cap_omega": 80.0}, ctx)
     assert g.k_damping == pytest.approx([2.0, 0.4])
     assert g.k_stiffness == pytest.approx([3.0, 0.6])
     assert g.filter_gain == pytest.approx([90.0, 90.0])
     assert g.xi == pytest.approx(1 / 6)
     assert g.adaptation_gain == pytest.approx([2.0, 6.0])
-    capped = SearchSpace.default().gains({"k_total": 1.0, "k_split": 0.5, "sigma": 10.0,
-                                          "filter_pole": 30.0, "b_over_sigma": 9.0,
-                                          "xi_fraction": 0.5, "gamma_scale": 1.0}, ctx)
+    point = {"k_total": 1.0, "k_split": 0.5, "sigma": 10.0, "filter_pole": 30.0,
+             "b_over_sigma": 9.0, "xi_fraction": 0.5, "gamma_scale": 1.0, "cap_omega": 80.0}
+    capped = SearchSpace.default().gains(point, ctx)
     assert capped.k_damping == pytest.approx([5.0, 0.64])     # 0.5·2 = 1 > cap 0.64
+    wider = SearchSpace.default().gains({**point, "cap_omega": 160.0}, ctx)
+    assert wider.k_damping == pytest.approx([5.0, 1.0])       # cap 0.01·25600/100 = 2.56
 
 
 def test_unknown_override_is_refused_with_the_valid_names():
@@ -86,6 +89,6 @@ def test_override_narrows_the_range_and_parses():
     space = SearchSpace.default(overrides={name: rng})
     dim = {d.name: d for d in space.dimensions}["sigma"]
     assert (dim.low, dim.high) == (5.0, 40.0)
-    assert len(space.names) == 7 and len(SearchSpace.default(friction=True).names) == 8
+    assert len(space.names) == 8 and len(SearchSpace.default(friction=True).names) == 9
     with pytest.raises(ConfigError, match="expected NAME=LO,HI"):
         parse_override("sigma=5")
