@@ -6,9 +6,10 @@ members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
 * every member settled (below 1e-3 rad from some time on, and for at least the final 2 s,
   docs/theory.md §9): the worst settling time, s (< D − 2); plus, when the worst error after
   settling e_s (the largest error of any member after its settling time) is above
-  (1 − m)·1e-3 rad with m the error margin, D · (e_s / 1e-3 rad − (1 − m)) / m — a candidate
-  whose error comes back to just under 1e-3 rad scores like an unsettled one, since on a fresh
-  Monte Carlo draw it will cross;
+  (1 − m)·1e-3 rad with m the error margin, (D/4) · (e_s / 1e-3 rad − (1 − m)) / m — up to
+  D/4 s for a candidate whose error comes back to just under 1e-3 rad, which on a fresh Monte
+  Carlo draw will likely cross (a soft preference: a candidate settling 1 s later with its
+  errors well inside the bound scores better);
 * some member not settled: D + min(e_f / 1e-3 rad, 100) with e_f the worst final error (RMS
   norm over the last 2 s) — always above any settled score, at most P;
 * the largest commanded torque of some member in the headroom band (1 − h) τ_max < |τ| ≤ τ_max
@@ -107,7 +108,7 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
         close = (0.0 if worst_below is None
                  else worst_below / SETTLE_THRESHOLD_RAD - (1.0 - error_margin))
         if error_margin > 0 and close > 0:
-            value += duration * close / error_margin
+            value += 0.25 * duration * close / error_margin
         excess = ratio - (1.0 - headroom)
         if clipped > 0:
             value += 3.0 * top * (1.0 + clipped)
