@@ -321,8 +321,6 @@ def format_summary(m: dict, spec, out: Path, wall: float,
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
         ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
         ("settling time (1e-3 rad)", "not settled" if settle is None else f"{settle:.3f} s"),
-        ("max error after settling", "n/a" if m["max_error_after_settling_rad"] is None
-         else f"{m['max_error_after_settling_rad']:.3e} rad"),
         ("max error after 5 s", "n/a" if m["max_error_after_5s_rad"] is None
          else f"{m['max_error_after_5s_rad']:.3e} rad"),
         ("peak torque commanded", vec(m["peak_torque_cmd_Nm"]) + " N·m"),
@@ -638,8 +636,8 @@ def add_tune_parser(sub) -> None:
                    help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
                         "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
     p.add_argument("--error-margin", type=non_negative_float, default=0.3, metavar="M",
-                   help="penalise errors after settling above (1 − M)·1e-3 rad, so that "
-                        "fresh Monte Carlo draws still settle (default 0.3; 0: settling only)")
+                   help="penalise a worst final error above (1 − M)·1e-3 rad, so that fresh "
+                        "Monte Carlo draws still settle (default 0.3; 0: settling only)")
     p.add_argument("--sampler", default="auto", choices=["auto", "cmaes", "tpe"],
                    help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
     p.add_argument("--space-override", action="append", default=[],
@@ -715,9 +713,7 @@ def _verify(task, path: Path) -> int:
     print(f"{path}: {len(metrics)} members, worst settling time (1e-3 rad) "
           f"{'not settled' if s.worst_settling_s is None else f'{s.worst_settling_s:.3f} s'}"
           f" (settled: {sum(x is not None for x in settle)}/{len(settle)}), worst final error "
-          f"{s.worst_final_error_rad:.3e} rad, worst error after settling "
-          f"{'n/a' if s.worst_error_after_settling_rad is None else f'{s.worst_error_after_settling_rad:.3e} rad'}"
-          f", clipped {100 * s.worst_saturated_fraction:.3f} %"
+          f"{s.worst_final_error_rad:.3e} rad, clipped {100 * s.worst_saturated_fraction:.3f} %"
           f", peak torque ({', '.join(f'{p:.2f}' for p in s.peak_torque_Nm)}) N·m "
           f"({100 * s.peak_torque_ratio:.1f} % of the limit), failed {s.failed}, objective "
           f"{s.value:.4g}")

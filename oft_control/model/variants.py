@@ -23,14 +23,7 @@ def perturbed_plant(robot: Robot, payload_mass_kg: float, payload_com_m,
         if pct > 0:
             mass *= 1 + rng.uniform(-pct, pct)
             lever = lever * (1 + rng.uniform(-pct, pct, 3))
-            sym = np.zeros((3, 3))
-            sym[np.triu_indices(3)] = rng.uniform(-pct, pct, 6)
-            sym = sym + np.triu(sym, 1).T
-            rot = rot * (1 + sym)
-            if np.linalg.eigvalsh(rot).min() <= 0:
-                raise ConfigError(f"perturbation.parameter_error_pct = {100 * pct:g} makes the "
-                                  f"inertia of body {model.names[j]!r} non-positive; use a "
-                                  f"smaller percentage")
+            rot = _perturbed_inertia(rot, pct, rng, model.names[j])
         pi.append(pin.Inertia(mass, lever, rot).toDynamicParameters())
     pi = np.concatenate(pi)
     if payload_mass_kg > 0:
@@ -43,3 +36,25 @@ def perturbed_plant(robot: Robot, payload_mass_kg: float, payload_com_m,
     if pct == 0 and payload_mass_kg == 0:
         return robot.copy(), info
     return robot.with_parameters(pi), info
+
+
+INERTIA_DRAWS = 100
+"""Draws of a body's inertia errors before a percentage is judged too large for it."""
+
+
+def _perturbed_inertia(rot: np.ndarray, pct: float, rng: np.random.Generator,
+                       body: str) -> np.ndarray:
+    """The rotational inertia (kg·m²) with each entry scaled by 1 + U(−pct, pct) (symmetric),
+    redrawn until positive definite: a body with large products of inertia relative to its
+    moments (the Panda's link 3) fails a single ±10 % draw now and then. A draw that is valid
+    the first time is the one an earlier version made, so seeds keep their plants."""
+    for _ in range(INERTIA_DRAWS):
+        sym = np.zeros((3, 3))
+        sym[np.triu_indices(3)] = rng.uniform(-pct, pct, 6)
+        sym = sym + np.triu(sym, 1).T
+        out = rot * (1 + sym)
+        if np.linalg.eigvalsh(out).min() > 0:
+            return out
+    raise ConfigError(f"perturbation.parameter_error_pct = {100 * pct:g} makes the inertia of "
+                      f"body {body!r} non-positive in {INERTIA_DRAWS} draws out of "
+                      f"{INERTIA_DRAWS}; use a smaller percentage")

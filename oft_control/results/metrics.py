@@ -8,8 +8,6 @@ same code (`compute_metrics`), and `metrics_from_accumulators` turns either into
 * settling time: the last time max_i |q̃_i| ≥ `SETTLE_TOLERANCE_RAD`; a run counts as settled
   only if the error then stays below the tolerance for at least the final window before the
   end (otherwise None, "not settled"), so a settled run always has a final error below it;
-* max error after settling: the largest max_i |q̃_i| after the settling time (None when not
-  settled) — how close a settled run comes back to the tolerance;
 * max error after `AFTER_S` s, RMS error over all samples and joints, peak |τ_cmd| and
   |τ_applied| per joint, and the fraction (and time) of samples with any |τ_cmd,i| > τ_i^max.
 """
@@ -26,10 +24,9 @@ AFTER_S = 5.0
 """The 'max error after' metric starts here, s (the paper's claim: below 1e-3 rad within 5 s)."""
 
 STREAM_FIELDS = ("last_above_step", "sum_sq_error", "final_error", "max_error_after",
-                 "saturated_steps", "samples", "max_error_below")
-"""Columns 0…6 of a member's accumulator row; then peak |τ_cmd| (n) and peak |τ_applied| (n).
-``max_error_below`` is the largest error since the error was last at or above the tolerance."""
-(LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, BELOW) = range(len(STREAM_FIELDS))
+                 "saturated_steps", "samples")
+"""Columns 0…5 of a member's accumulator row; then peak |τ_cmd| (n) and peak |τ_applied| (n)."""
+(LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES) = range(len(STREAM_FIELDS))
 PEAK_CMD = len(STREAM_FIELDS)
 """Column of the first peak |τ_cmd|; peak |τ_applied| starts at PEAK_CMD + n."""
 
@@ -54,9 +51,7 @@ def accumulate(acc: np.ndarray, k: int, q_err: np.ndarray, tau_cmd: np.ndarray,
     """Add sample k (arrays (B, n)) to the accumulator rows `acc` (B, 6 + 2n) in place."""
     n = q_err.shape[-1]
     err = np.max(np.abs(q_err), axis=1)
-    above = err >= SETTLE_TOLERANCE_RAD
-    acc[above, LAST_ABOVE] = k
-    acc[:, BELOW] = np.where(above, 0.0, np.maximum(acc[:, BELOW], err))
+    acc[err >= SETTLE_TOLERANCE_RAD, LAST_ABOVE] = k
     acc[:, SUM_SQ] += np.sum(q_err * q_err, axis=1)
     if k >= k_final:
         np.maximum(acc[:, FINAL], err, out=acc[:, FINAL])
@@ -89,8 +84,8 @@ def metrics_from_accumulators(acc: np.ndarray, times: np.ndarray, last: int, ok:
 
     `times` are the sample times (s) the accumulator saw indices into, `last` the index of
     its last sample. Keys: duration_s, final_error_rad (NaN for a diverged run: its window is
-    incomplete), settling_time_s, max_error_after_settling_rad, max_error_after_5s_rad,
-    rms_error_rad, peak torques, torque_limit_Nm, saturated_fraction, saturated_time_s.
+    incomplete), settling_time_s, max_error_after_5s_rad, rms_error_rad, peak torques,
+    torque_limit_Nm, saturated_fraction, saturated_time_s.
     """
     n = limit.size
     end = float(times[last])
@@ -98,12 +93,10 @@ def metrics_from_accumulators(acc: np.ndarray, times: np.ndarray, last: int, ok:
     above = int(acc[LAST_ABOVE])
     fraction = float(acc[SATURATED] / samples)
     after_seen = times[last] >= AFTER_S
-    settled = settling_time(float(times[above]) if above >= 0 else None, end, ok)
     return {
         "duration_s": end,
         "final_error_rad": float(acc[FINAL]) if ok else float("nan"),
-        "settling_time_s": settled,
-        "max_error_after_settling_rad": None if settled is None else float(acc[BELOW]),
+        "settling_time_s": settling_time(float(times[above]) if above >= 0 else None, end, ok),
         "max_error_after_5s_rad": float(acc[AFTER]) if after_seen else None,
         "rms_error_rad": float(np.sqrt(acc[SUM_SQ] / (samples * n))),
         "peak_torque_cmd_Nm": acc[PEAK_CMD:PEAK_CMD + n].tolist(),
@@ -123,7 +116,6 @@ def accumulate_series(q_err: np.ndarray, tau_cmd: np.ndarray, tau_applied: np.nd
     err = np.max(np.abs(q_err), axis=1)
     above = np.flatnonzero(err >= SETTLE_TOLERANCE_RAD)
     acc[LAST_ABOVE] = above[-1] if above.size else -1
-    acc[BELOW] = float(err[above[-1] + 1 if above.size else 0:].max(initial=0.0))
     acc[SUM_SQ] = np.sum(q_err * q_err)
     acc[FINAL] = max(0.0, float(err[k_final:].max(initial=0.0)))
     acc[AFTER] = max(0.0, float(err[k_after:].max(initial=0.0)))

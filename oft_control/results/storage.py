@@ -22,9 +22,8 @@ from .sim_result import _ARRAYS, SimResult
 
 RESULT_MARKER = "oft_control.result"
 """The ``format`` value in ``summary.json`` that identifies a results folder."""
-FORMAT_VERSION = 3
-"""2: ``manifest.json`` and ``result_npz_sha256``; 3: ``max_error_after_settling_rad``.
-Version 1 and 2 folders still load (a metric they lack is recomputed, not compared)."""
+FORMAT_VERSION = 2
+"""2: ``manifest.json`` and ``result_npz_sha256``; version 1 folders still load."""
 MANIFEST = "manifest.json"
 """The list of files oft_control wrote into a results folder, with their SHA-256."""
 MANIFEST_MARKER = "oft_control.manifest"
@@ -263,8 +262,8 @@ def _check_summary(folder: Path, summary: dict, result: SimResult) -> None:
     for key, value in recomputed.items():
         if key in ("status", "message", "wall_time_s"):
             continue
-        if key not in summary and summary.get("format_version", 0) < FORMAT_VERSION:
-            continue            # a metric added after that result was written
+        if key not in summary and summary.get("format_version") == 1:
+            continue
         if not _same(summary.get(key), value):
             raise ResultError(
                 f"{folder / 'summary.json'} disagrees with {folder / 'result.npz'}: {key} is "
@@ -298,8 +297,8 @@ def load_result(folder: Path) -> SimResult:
         raise ResultError(f"{str(folder)!r} is not an oft_control result folder "
                           f"(summary.json missing, unreadable or without format {RESULT_MARKER!r})")
     summary = json.loads((folder / "summary.json").read_text())
-    version = _summary_field(folder, summary, "format_version", lambda v: v in (1, 2, 3),
-                             "1, 2 or 3 (this oft_control reads those)", 1)
+    version = _summary_field(folder, summary, "format_version", lambda v: v in (1, 2),
+                             "1 or 2 (this oft_control reads those)", 1)
     npz_path = folder / "result.npz"
     if not npz_path.is_file():
         raise ResultError(f"{npz_path} is missing")

@@ -27,10 +27,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from ..results.metrics import (AFTER, BELOW, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
+from ..results.metrics import (AFTER, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
                                SETTLE_TOLERANCE_RAD, SUM_SQ)
 
-if (LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, BELOW, PEAK_CMD) != tuple(range(8)):
+if (LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, PEAK_CMD) != tuple(range(7)):
     # numba bakes these columns into its cached machine code and re-compiles only when this
     # file changes: a new metrics.STREAM_FIELDS layout must be written here too.
     raise RuntimeError("results.metrics.STREAM_FIELDS changed; update simulation/kernels.py "
@@ -309,9 +309,6 @@ if _HAVE_NUMBA:
                 f[mt + PEAK_CMD + n + j] = taj
         if err >= f[S_TOL]:
             f[mt + LAST_ABOVE] = k
-            f[mt + BELOW] = 0.0
-        elif err > f[mt + BELOW]:
-            f[mt + BELOW] = err
         f[mt + SUM_SQ] += sq
         if k >= ci[K_FINAL] and err > f[mt + FINAL]:
             f[mt + FINAL] = err

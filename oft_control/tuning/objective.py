@@ -4,12 +4,13 @@ Score (seconds-like, smaller is better) of a candidate from the metrics of its M
 members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
 
 * every member settled (below 1e-3 rad from some time on, and for at least the final 2 s,
-  docs/theory.md §9): the worst settling time, s (< D − 2); plus, when the worst error after
-  settling e_s (the largest error of any member after its settling time) is above
-  (1 − m)·1e-3 rad with m the error margin, (D/4) · (e_s / 1e-3 rad − (1 − m)) / m — up to
-  D/4 s for a candidate whose error comes back to just under 1e-3 rad, which on a fresh Monte
-  Carlo draw will likely cross (a soft preference: a candidate settling 1 s later with its
-  errors well inside the bound scores better);
+  docs/theory.md §9): the worst settling time, s (< D − 2); plus, when the worst final error
+  e_f (max over the last 2 s) is above (1 − m)·1e-3 rad with m the error margin,
+  (D/4) · (e_f / 1e-3 rad − (1 − m)) / m — up to D/4 s for a candidate that only just
+  settles (e_f ≈ 1e-3 rad), which a fresh Monte Carlo draw will likely not (a soft
+  preference: a candidate settling 1 s later with its final error well inside scores better).
+  An excursion above 1e-3 rad later in the run shows in the settling time itself, so tune
+  on the duration the preset will be judged on;
 * some member not settled: D + min(e_f / 1e-3 rad, 100) with e_f the worst final error (RMS
   norm over the last 2 s) — always above any settled score, at most P;
 * the largest commanded torque of some member in the headroom band (1 − h) τ_max < |τ| ≤ τ_max
@@ -37,7 +38,7 @@ SETTLE_THRESHOLD_RAD = 1e-3
 TORQUE_HEADROOM = 0.1
 """Default h: commanded torques above (1 − h) τ_max are penalised (see the module docstring)."""
 ERROR_MARGIN = 0.3
-"""Default m: errors after settling above (1 − m)·1e-3 rad are penalised (module docstring)."""
+"""Default m: worst final errors above (1 − m)·1e-3 rad are penalised (module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,6 @@ class Score:
         value: the objective (see the module docstring).
         worst_settling_s: the worst settling time, s (None: some member never settled).
         worst_final_error_rad: the worst final error, rad.
-        worst_error_after_settling_rad: the largest error after settling, rad (None: some
-            member never settled).
         worst_max_error_after_5s_rad: the worst max error after 5 s, rad (None: D ≤ 5 s).
         peak_torque_Nm: the largest commanded torque per joint over the members, N·m.
         peak_torque_ratio: the largest commanded torque over the limit, |τ|/τ_max.
@@ -60,7 +59,6 @@ class Score:
     value: float
     worst_settling_s: float | None
     worst_final_error_rad: float
-    worst_error_after_settling_rad: float | None
     worst_max_error_after_5s_rad: float | None
     peak_torque_Nm: list[float]
     peak_torque_ratio: float
@@ -76,14 +74,14 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
           error_margin: float = ERROR_MARGIN) -> Score:
     """The score of one candidate from its members' metrics (`BatchResult.metrics` entries);
     `headroom` h in [0, 1) of the torque band that is penalised, `error_margin` m in [0, 1)
-    of the error band below 1e-3 rad that errors after settling should stay out of."""
+    of the error band below 1e-3 rad that the worst final error should stay out of."""
     if not metrics:
         raise ConfigError("a candidate needs at least one Monte Carlo member")
     if not 0 <= headroom < 1:
         raise ConfigError(f"torque headroom {headroom!r}: expected a fraction in [0, 1)")
     if not 0 <= error_margin < 1:
         raise ConfigError(f"error margin {error_margin!r}: expected a fraction in [0, 1) "
-                          f"(0.3: errors after settling above 0.7e-3 rad are penalised)")
+                          f"(0.3: final errors above 0.7e-3 rad are penalised)")
     failed = sum(1 for m in metrics if m["status"] != "ok"
                  or not math.isfinite(m["final_error_rad"]))
     settle = [m["settling_time_s"] for m in metrics]
@@ -97,25 +95,21 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
     ratio = max(p / lim for m in metrics
                 for p, lim in zip(m["peak_torque_cmd_Nm"], m["torque_limit_Nm"]))
     worst_settle = None if any(s is None for s in settle) else max(settle)
-    worst_below = (None if worst_settle is None or failed
-                   else max(m["max_error_after_settling_rad"] for m in metrics))
     top = duration + 100.0
     if failed:
         value = 100.0 * top
     else:
         value = (worst_settle if worst_settle is not None
                  else duration + min(worst_final / SETTLE_THRESHOLD_RAD, 100.0))
-        close = (0.0 if worst_below is None
-                 else worst_below / SETTLE_THRESHOLD_RAD - (1.0 - error_margin))
-        if error_margin > 0 and close > 0:
+        close = worst_final / SETTLE_THRESHOLD_RAD - (1.0 - error_margin)
+        if worst_settle is not None and error_margin > 0 and close > 0:
             value += 0.25 * duration * close / error_margin
         excess = ratio - (1.0 - headroom)
         if clipped > 0:
             value += 3.0 * top * (1.0 + clipped)
         elif headroom > 0 and excess > 0:
             value += top * (1.0 + excess / headroom)
-    return Score(float(value), worst_settle, float(worst_final),
-                 None if worst_below is None else float(worst_below), worst_after5,
+    return Score(float(value), worst_settle, float(worst_final), worst_after5,
                  [float(p) for p in peak], float(ratio), float(clipped), failed)
 
 

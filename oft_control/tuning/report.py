@@ -57,16 +57,11 @@ def _figures(c) -> list[str]:
     return [f"- trial {c.number}: objective {_value(c):.4g}",
             f"- worst settling time (1e-3 rad): {settle}",
             f"- worst final error: {s['worst_final_error_rad']:.3e} rad",
-            f"- worst error after settling: {_rad(s.get('worst_error_after_settling_rad'))}",
             f"- peak commanded torque (over members): "
             f"{', '.join(f'{p:.2f}' for p in s['peak_torque_Nm'])} N·m "
             f"({100 * s['peak_torque_ratio']:.1f} % of the limit)",
             f"- worst time clipped: {100 * s['worst_saturated_fraction']:.3f} %",
             f"- members failed: {s['failed']}"]
-
-
-def _rad(x) -> str:
-    return "n/a (not settled)" if x is None else f"{x:.3e} rad"
 
 
 def _value(c) -> float:
@@ -80,8 +75,8 @@ def markdown(result, preset: PresetFile, figure: str | None) -> str:
              f"{result.trials} trials ({result.task.request.batch} per batch, sampler "
              f"{result.sampler}), each judged by the worst of {req.monte_carlo} Monte Carlo "
              f"members (±10 % plant parameters, noise seeds, initial offsets), commanded "
-             f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit and errors "
-             f"after settling above {1 - req.error_margin:.2g}e-3 rad penalised; "
+             f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit and worst "
+             f"final errors above {1 - req.error_margin:.2g}e-3 rad penalised; "
              f"{result.elapsed_s:.0f} s of search.", "", "## Best", ""]
     lines += _figures(result.best)
     lines += ["", "Gains:", "", "| gain | value |", "|---|---|"]

@@ -54,7 +54,7 @@ class TuneRequest:
         sampler: ``auto`` (CMA-ES, TPE for tiny budgets), ``cmaes`` or ``tpe``.
         torque_headroom: h: commanded torques above (1 − h) τ_max are penalised
             (`objective.score`).
-        error_margin: m: errors after settling above (1 − m)·1e-3 rad are penalised
+        error_margin: m: worst final errors above (1 − m)·1e-3 rad are penalised
             (`objective.score`).
     """
 
@@ -134,7 +134,7 @@ def prepare(request: TuneRequest) -> Task:
                           f"penalised)", value=request.torque_headroom)
     if not 0 <= request.error_margin < 1:
         raise ConfigError(f"error margin {request.error_margin!r}: expected a fraction in "
-                          f"[0, 1) (0.3: errors after settling above 0.7e-3 rad are penalised)",
+                          f"[0, 1) (0.3: worst final errors above 0.7e-3 rad are penalised)",
                           value=request.error_margin)
     if request.sampler not in ("auto", "cmaes", "tpe"):
         raise ConfigError(f"sampler {request.sampler!r}: valid: auto, cmaes, tpe")

@@ -29,27 +29,6 @@ def test_per_sample_accumulation_equals_the_series_form(rng):
     assert acc[0, LAST_ABOVE] > 0 and acc[0, FINAL] > 0 and acc[0, PEAK_CMD] > 10
 
 
-def test_max_error_after_settling_is_the_peak_after_the_last_crossing():
-    """Errors (rad) 2e-3, 5e-4, 1.5e-3 (last at or above 1e-3, t = 0.2 s), then 8e-4, 3e-4
-    for the rest of a 2.5 s run at 0.1 s: settled at 0.2 s, the peak after it is 8e-4 rad —
-    per sample and in the series form; not settled → None."""
-    from oft_control.results.metrics import BELOW, metrics_from_accumulators
-    t = np.round(np.arange(26) * 0.1, 10)
-    e = np.array([2e-3, 5e-4, 1.5e-3, 8e-4] + [3e-4] * 22)[:, None]
-    k_final, k_after = window_starts(t)
-    zero, limit = np.zeros_like(e), np.array([10.0])
-    acc = new_accumulators(1, 1)
-    for k in range(t.size):
-        accumulate(acc, k, e[k:k + 1], zero[k:k + 1], zero[k:k + 1], limit, k_final, k_after)
-    series = accumulate_series(e, zero, zero, limit, k_final, k_after)
-    assert acc[0, BELOW] == series[BELOW] == 8e-4
-    m = metrics_from_accumulators(series, t, t.size - 1, True, limit)
-    assert m["settling_time_s"] == 0.2 and m["max_error_after_settling_rad"] == 8e-4
-    late = accumulate_series(np.r_[e[:-3], [[2e-3]] * 3], zero, zero, limit, k_final, k_after)
-    assert metrics_from_accumulators(late, t, t.size - 1, True, limit)[
-        "max_error_after_settling_rad"] is None
-
-
 @pytest.mark.parametrize("last_above, end, ok, expected", [
     (None, 20.0, True, 0.0),        # never above: settled from the start
     (2.84, 20.0, True, 2.84),       # below for the last 17 s

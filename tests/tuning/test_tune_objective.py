@@ -12,10 +12,8 @@ from oft_control.tuning.monte_carlo import monte_carlo_members
 from oft_control.tuning.objective import Evaluator, score
 
 
-def _m(settle, final, clipped=0.0, status="ok", peak=(1.0, 2.0), below=None):
+def _m(settle, final, clipped=0.0, status="ok", peak=(1.0, 2.0)):
     return {"status": status, "settling_time_s": settle, "final_error_rad": final,
-            "max_error_after_settling_rad": (None if settle is None
-                                             else final if below is None else below),
             "max_error_after_5s_rad": None, "saturated_fraction": clipped,
             "peak_torque_cmd_Nm": list(peak), "torque_limit_Nm": [150.0, 15.0]}
 
@@ -48,17 +46,15 @@ def test_headroom_clipping_and_failure_are_penalised_in_tiers():
         score([_m(1.2, 2e-4)], 6.0, headroom=1.0)
 
 
-def test_an_error_after_settling_close_to_the_bound_is_penalised_by_the_error_margin():
-    """D = 6 s, m = 0.3: a worst error after settling of 9e-4 rad (final error 2e-4) is 0.2
-    into the band (0.9 − 0.7), so 1.2 + (6/4)·0.2/0.3 = 2.2; 7e-4 rad or m = 0 leave 1.2; the
-    penalty grows to D/4 at the bound; an unsettled member has no such error (tier above)."""
-    s = score([_m(1.2, 2e-4, below=9e-4)], 6.0)
-    assert s.value == pytest.approx(2.2) and s.worst_error_after_settling_rad == 9e-4
-    assert score([_m(1.2, 2e-4, below=9e-4)], 6.0, error_margin=0.0).value == 1.2
+def test_a_final_error_close_to_the_bound_is_penalised_by_the_error_margin():
+    """D = 6 s, m = 0.3: a worst final error of 9e-4 rad is 0.2 into the band (0.9 − 0.7),
+    so 1.2 + (6/4)·0.2/0.3 = 2.2; 7e-4 rad or m = 0 leave 1.2; the penalty grows to D/4 at
+    the bound; an unsettled member is in the tier above (no margin term)."""
+    assert score([_m(1.2, 9e-4)], 6.0).value == pytest.approx(2.2)
+    assert score([_m(1.2, 9e-4)], 6.0, error_margin=0.0).value == 1.2
     assert score([_m(1.2, 7e-4), _m(0.5, 1e-4)], 6.0).value == pytest.approx(1.2)
-    assert score([_m(1.2, 2e-4, below=0.999999e-3)], 6.0).value == pytest.approx(2.7, abs=1e-5)
-    unsettled = score([_m(1.2, 2e-4, below=9e-4), _m(None, 3e-3)], 6.0)
-    assert unsettled.value == pytest.approx(9.0) and unsettled.worst_error_after_settling_rad is None
+    assert score([_m(1.2, 0.999999e-3)], 6.0).value == pytest.approx(2.7, abs=1e-5)
+    assert score([_m(1.2, 9e-4), _m(None, 3e-3)], 6.0).value == pytest.approx(9.0)
     with pytest.raises(ConfigError, match="error margin 1.0"):
         score([_m(1.2, 2e-4)], 6.0, error_margin=1.0)
 
