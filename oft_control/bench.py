@@ -87,11 +87,13 @@ def bench_single(setup: Setup, duration: float, dt: float, reps: int,
     walls, loops, refs, cpus = [], [], [], []
     result = None
     for _ in range(reps):
+        c.regressor.forget_trajectory()          # each repetition pays the Y_d, Ẏ_d precompute
         t0, c0 = time.perf_counter(), time.process_time()
         result = simulate(robot, c, opts)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         loops.append(result.wall_time_s)
+    c.regressor.forget_trajectory()
     t0 = time.perf_counter()
     make_plan(robot, c, opts.validated(robot.nv))
     refs.append(time.perf_counter() - t0)

@@ -59,6 +59,10 @@ class Regressor(ABC):
         _LAST_ALONG[self] = (key, t.copy(), (y, y_dot))
         return y, y_dot
 
+    def forget_trajectory(self) -> None:
+        """Drop the kept result of `along_trajectory` (a benchmark times the cold precompute)."""
+        _LAST_ALONG.pop(self, None)
+
     def _along_trajectory(self, trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`along_trajectory` without the memo; subclasses with a faster path override this."""
         s = trajectory.evaluate(t)

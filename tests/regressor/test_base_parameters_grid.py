@@ -64,3 +64,5 @@ def test_along_trajectory_keeps_its_last_result_per_regressor(two_link):
     np.testing.assert_array_equal(fresh, y)
     np.testing.assert_array_equal(fresh_dot, y_dot)
     assert len(pickle.dumps(reg)) < pickled_before + 1000      # Pinocchio data: a few bytes
+    reg.forget_trajectory()
+    assert reg.along_trajectory(paper_trajectory("T1"), t)[0] is not y
