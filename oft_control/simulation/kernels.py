@@ -33,9 +33,8 @@ from ..results.metrics import (AFTER, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATU
 if (LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, PEAK_CMD) != tuple(range(7)):
     # numba bakes these columns into its cached machine code and re-compiles only when this
     # file changes: a new metrics.STREAM_FIELDS layout must be written here too.
-    raise RuntimeError("results.metrics.STREAM_FIELDS changed; update oft_control/simulation/"
-                       "kernels.py "
-                       "(_accumulate and this check) with it")
+    raise RuntimeError("results.metrics.STREAM_FIELDS changed; update _accumulate and this "
+                       "check in oft_control/simulation/kernels.py with it")
 from .sensor import MeasurementNoise, SensorModel
 
 log = logging.getLogger(__name__)
