@@ -1,0 +1,151 @@
+"""Argument types and the option groups that several ``oft`` commands share (sensor, plant),
+and SIGTERM handled as Ctrl-C."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+
+
+def float_list(text: str) -> tuple[float, ...]:
+    """Parse ``a,b,…`` into floats (argparse type)."""
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers (e.g. 150,15)") from None
+    return values
+
+
+def _number(text: str, allow_zero: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 if allow_zero else value > 0) or value == float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"{text} must be a finite number {'≥' if allow_zero else '>'} 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """Parse a whole number ≥ 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be ≥ 1")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """Parse a whole number ≥ 0 (argparse type)."""
+    if text.strip().isdigit():
+        return int(text)
+    raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
+
+
+def positive_float(text: str) -> float:
+    """Parse a finite float > 0 (argparse type)."""
+    return _number(text, allow_zero=False)
+
+
+def non_negative_float(text: str) -> float:
+    """Parse a finite float ≥ 0 (argparse type)."""
+    return _number(text, allow_zero=True)
+
+
+def gain_names() -> tuple[str, ...]:
+    """The adaptive OFT's gain names (the fields of `OFTGains`)."""
+    from ..controllers.gains import OFTGains
+    return tuple(OFTGains.field_sizes())
+
+
+def gain_override(text: str) -> tuple[str, tuple[float, ...]]:
+    """Parse ``name=v1,v2,…`` (argparse type of ``--gain``)."""
+    name, sep, values = text.partition("=")
+    if not sep or name not in gain_names():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=V1,V2,… with NAME one of "
+                                         f"{', '.join(gain_names())}")
+    return name, float_list(values)
+
+
+def add_sensor_arguments(p) -> None:
+    """The sensor options of ``oft run`` and ``oft tune`` (docs/theory.md §8)."""
+    p.add_argument("--sample-rate", type=positive_float, default=None, metavar="HZ",
+                   help="run the controller sampled at HZ with zero-order hold (default: "
+                        "continuous time)")
+    p.add_argument("--encoder-counts", type=positive_int, default=None, metavar="N",
+                   help="quantize positions to 2π/N rad (needs --sample-rate), e.g. 65536")
+    p.add_argument("--noise-std", type=non_negative_float, default=0.0, metavar="RAD",
+                   help="additive Gaussian measurement noise, rad (needs --sample-rate)")
+    p.add_argument("--delay-samples", type=non_negative_int, default=0, metavar="K",
+                   help="measurement delay in whole samples (needs --sample-rate)")
+
+
+def sensor_from_args(args, seed: int = 0):
+    """The `SensorModel` of the sensor options."""
+    from ..simulation import SensorModel
+    return SensorModel(sample_rate_hz=args.sample_rate, encoder_counts_per_rev=args.encoder_counts,
+                       noise_std_rad=args.noise_std, delay_samples=args.delay_samples, seed=seed)
+
+
+def add_plant_arguments(p) -> None:
+    """The plant options (docs/theory.md §7): what the arm really is, and friction adaptation."""
+    g = p.add_argument_group("plant (what the arm really is; default: the model itself)")
+    g.add_argument("--plant", default="pinocchio", choices=["pinocchio", "mujoco"],
+                   help="engine: our RK4 on Pinocchio's ABA, or MuJoCo stepping itself with the "
+                        "controller sampled at its step (needs --sample-rate)")
+    g.add_argument("--friction", default=None, metavar="PRESET",
+                   help="joint friction of the plant: cicese_two_link, panda_sigmoid, or urdf "
+                        "(the URDF's <dynamics damping friction>)")
+    g.add_argument("--friction-model", default=None, metavar="TERMS",
+                   help="friction terms joined by '+' (viscous, coulomb, stribeck, sigmoid) "
+                        "with --viscous/--coulomb/--coulomb-smoothing")
+    g.add_argument("--viscous", type=float_list, default=None, metavar="F1,F2,…",
+                   help="viscous friction f_v, N·m·s/rad per joint")
+    g.add_argument("--coulomb", type=float_list, default=None, metavar="F1,F2,…",
+                   help="Coulomb friction f_c, N·m per joint (smoothed as f_c tanh(q̇/ε))")
+    g.add_argument("--coulomb-smoothing", type=positive_float, default=None, metavar="EPS",
+                   help="ε of the plant's Coulomb smoothing, rad/s (default 0.01)")
+    g.add_argument("--armature", type=float_list, default=None, metavar="J1,J2,…",
+                   help="rotor inertia of the plant, kg·m² per joint (unmodelled unless "
+                        "--adapt-friction includes rotor_inertia)")
+    g.add_argument("--actuator-lag", type=float_list, default=None, metavar="T1,T2,…",
+                   help="first-order actuator lag T_a, s per joint")
+    g.add_argument("--plant-urdf", default=None, metavar="FILE",
+                   help="a plant URDF other than the model's (same joint names)")
+    g.add_argument("--adapt-friction", default=None, metavar="TERMS",
+                   help="friction-aware adaptive OFT: regressor columns viscous, coulomb, "
+                        "rotor_inertia joined by '+' (Γ sized from the torque margins, θ̂_f(0) = 0)")
+
+
+def plant_spec_from_args(args):
+    """The `PlantSpec` of the plant options."""
+    from ..model.plant_spec import PlantSpec
+
+    coefficients = {k: v for k, v in (("viscous", args.viscous), ("coulomb", args.coulomb),
+                                      ("smoothing", args.coulomb_smoothing)) if v is not None}
+    return PlantSpec(engine=args.plant, friction=args.friction,
+                     friction_terms=args.friction_model, friction_coefficients=coefficients,
+                     armature=args.armature, actuator_time_constant=args.actuator_lag,
+                     urdf=args.plant_urdf)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _sigterm_as_interrupt(command, args) -> int:
+    """`command(args)` with SIGTERM raising KeyboardInterrupt like Ctrl-C (workers stop,
+    a study or experiment resumes on the next start); signals work only in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return command(args)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return command(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+

@@ -1,0 +1,222 @@
+"""``oft run``: simulate one closed-loop run, print a summary, write a results folder."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+import unicodedata
+from dataclasses import replace
+from pathlib import Path
+
+from ..controllers.preset_files import bundled_preset_names
+from ..controllers.registry import CONTROLLER_NAMES
+from .animate import html_line
+from .args import (
+    add_plant_arguments,
+    add_sensor_arguments,
+    float_list,
+    gain_names,
+    gain_override,
+    non_negative_float,
+    non_negative_int,
+    plant_spec_from_args,
+    positive_float,
+    sensor_from_args,
+)
+
+log = logging.getLogger(__name__)
+
+
+def _stage(message: str) -> None:
+    """Announce a stage of ``oft run`` before it starts: on stderr when it is a terminal (a
+    log gets the stage timings with ``-v``; stdout keeps the summary)."""
+    if sys.stderr.isatty():
+        print(f"oft run: {message}", file=sys.stderr, flush=True)
+    log.info("%s", message)
+
+
+def add_parser(sub) -> None:
+    """``oft run``: simulate one closed-loop run, print a summary, write a results folder."""
+    p = sub.add_parser("run", help="simulate one run (default: the paper's two-link experiment)",
+                       description="Simulate the adaptive OFT controller and write a results folder.")
+    p.add_argument("--robot", default="two_link", metavar="NAME_OR_URDF",
+                   help="bundled or example-robot-data name (`oft robots`) or a .urdf path "
+                        "(default two_link)")
+    p.add_argument("--preset", default="recommended", choices=bundled_preset_names(),
+                   help="gain preset of the two-link arm (default recommended)")
+    p.add_argument("--preset-file", default=None, metavar="FILE",
+                   help="gains from a preset file (e.g. written by oft tune); warns when it was "
+                        "tuned for another robot, trajectory, limit, θ̂(0) or sensor")
+    p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLER_NAMES),
+                   help="controller (default adaptive_oft; baselines take gains derived from "
+                        "the OFT gains)")
+    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
+                   help="desired trajectory: T1–T3 (two-link arm) or home (two sines per joint "
+                        "around the home posture; default T1 on two_link, home otherwise)")
+    p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
+                   help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
+    p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
+                   help="initial position offset q(0) − q_d(0), rad; write --q0-offset=-0.1,0.2")
+    p.add_argument("--duration", type=positive_float, default=20.0, metavar="S",
+                   help="simulated time, s (default 20)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
+                   help="RK4 step, s (default 0.001)")
+    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
+                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    p.add_argument("--home", type=float_list, default=None, metavar="Q1,Q2,…",
+                   help="home posture of the 'home' trajectory, rad, one per joint")
+    p.add_argument("--amplitude", type=positive_float, default=None, metavar="RAD",
+                   help="amplitude of the 'home' trajectory, rad (default 0.2)")
+    p.add_argument("--gain", action="append", type=gain_override, default=[],
+                   metavar="NAME=V1,V2,…",
+                   help=f"override one gain ({', '.join(gain_names())}; symbols in "
+                        f"docs/theory.md); repeatable")
+    add_sensor_arguments(p)
+    p.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="results folder (default: a fresh folder under results/)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    p.add_argument("--html", type=Path, default=None, metavar="FILE",
+                   help="also write the run's animation as one offline HTML file")
+    add_plant_arguments(p)
+    p.set_defaults(func=cmd_run)
+
+
+def cmd_run(args) -> int:
+    """Run ``oft run``."""
+    from ..experiments.run_spec import RunSpec, build_run, fresh_result_dir, simulate_built
+    from ..results.storage import check_output_folder, claim_result_folder, save_result
+
+    spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
+                   controller=args.controller, theta0_scale=args.theta0_scale,
+                   q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
+                   torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
+                   gains=dict(args.gain) or None,
+                   sensor=sensor_from_args(args, args.seed),
+                   plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
+                   preset_file=args.preset_file)
+    trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
+    label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
+    out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
+    check_output_folder(out)
+    if args.html is not None:
+        from ..viz.animation import check_html_target
+        check_html_target(args.html)
+    times: dict[str, float] = {}
+    start = time.perf_counter()
+    _stage(f"loading {spec.robot} and building the run …")
+    built = build_run(spec)
+    if args.html is not None:
+        from ..viz.animation import check_html_robot
+        check_html_robot(built.robot)
+    times["build"] = time.perf_counter() - start
+    log.info("build: %.2f s (robot, regressor, trajectory, feasibility check)", times["build"])
+    _stage(f"simulating {spec.duration:g} s …")
+    mark = time.perf_counter()
+    result = simulate_built(built)
+    times["simulation"] = time.perf_counter() - mark
+    log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
+    figures = None
+    if not args.no_plots:
+        def figures(r, folder) -> None:
+            t0 = time.perf_counter()
+            from ..viz.plots import save_figures
+            save_figures(r, folder)
+            times["figures"] = time.perf_counter() - t0
+    if args.out is None:   # fresh_result_dir only saw the name free: create it exclusively
+        out = claim_result_folder(out)
+    _stage(f"saving {out}{' and its figures' if figures else ''} …")
+    mark = time.perf_counter()
+    save_result(result, out, figures=figures)
+    times["saving"] = time.perf_counter() - mark - times.get("figures", 0.0)
+    log.info("saving: %.2f s (result.npz, summary.json)", times["saving"])
+    if "figures" in times:
+        log.info("figures: %.2f s", times["figures"])
+    sim_time = time.perf_counter() - start
+    resolved = replace(spec, trajectory=result.config.get("run_spec", {}).get("trajectory",
+                                                                          spec.trajectory))
+    print(format_summary(result.metrics(), resolved, out, sim_time, times))
+    if args.html is not None:
+        from ..viz.animation import export_html
+        _stage(f"writing the animation {args.html} …")
+        summary = export_html(result, args.html, robot=built.robot)
+        print(html_line(args.html, summary))
+    return 0 if result.status == "ok" else 1
+
+
+def _sensor_text(sensor) -> str:
+    if sensor.is_continuous:
+        return "continuous time, exact q"
+    parts = [f"{sensor.sample_rate_hz:g} Hz sampled, zero-order hold"]
+    if sensor.encoder_counts_per_rev:
+        parts.append(f"{sensor.encoder_counts_per_rev} counts/rev")
+    if sensor.noise_std_rad:
+        parts.append(f"noise {sensor.noise_std_rad:g} rad")
+    if sensor.delay_samples:
+        parts.append(f"delay {sensor.delay_samples} samples")
+    return ", ".join(parts)
+
+
+def display_width(text: str) -> int:
+    """Columns `text` takes on a terminal: combining marks (the hat of θ̂) take none."""
+    return sum(0 if unicodedata.combining(c) else 1 for c in text)
+
+
+def _wall_text(wall: float, duration: float, times: dict[str, float] | None) -> str:
+    text = f"{wall:.2f} s for {duration:g} s simulated"
+    if times:
+        parts = [f"{name} {times[name]:.2f}" for name in ("build", "simulation", "saving",
+                                                          "figures") if name in times]
+        text += f" ({', '.join(parts)} s)"
+    return text
+
+
+def format_summary(m: dict, spec, out: Path, wall: float,
+                   times: dict[str, float] | None = None) -> str:
+    """A readable table of the run's metrics; `wall` is the total wall time, s, and `times`
+    its split by stage (build, simulation, saving, figures), s."""
+    def vec(values, fmt=None):
+        def one(v):
+            return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
+        return "(" + ", ".join(one(v) for v in values) + ")"
+
+    def params(values):
+        return vec(values, "{:.3f}") if len(values) <= 8 else f"{len(values)} values"
+
+    settle = m["settling_time_s"]
+    rows = [
+        ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
+        ("controller / preset", f"{spec.controller} / "
+         f"{spec.preset_file or spec.preset}"
+         + (f" + friction columns {spec.adapt_friction}" if spec.adapt_friction else "")),
+        ("θ̂(0)", f"{spec.theta0_scale:g} · θ"),
+        ("sensor", _sensor_text(spec.sensor)),
+        ("plant", spec.plant.summary()),
+        ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
+        ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
+        ("settling time (1e-3 rad)", "not settled" if settle is None else f"{settle:.3f} s"),
+        ("max error after 5 s", "n/a" if m["max_error_after_5s_rad"] is None
+         else f"{m['max_error_after_5s_rad']:.3e} rad"),
+        ("peak torque commanded", vec(m["peak_torque_cmd_Nm"]) + " N·m"),
+        ("peak torque applied", vec(m["peak_torque_applied_Nm"]) + " N·m"),
+        ("torque limit", vec(m["torque_limit_Nm"]) + " N·m"),
+        ("time clipped", f"{m['saturated_time_s']:.3f} s ({100 * m['saturated_fraction']:.2f} %)"),
+        ("θ true", params(m["theta_true"])),
+        ("θ̂ final", params(m["theta_hat_final"])),
+        ("‖θ̂ − θ‖ / ‖θ‖ final", _relative_error(m["theta_hat_final"], m["theta_true"])),
+        ("wall time", _wall_text(wall, m["duration_s"], times)),
+        ("results", str(out)),
+    ]
+    width = max(display_width(k) for k, _ in rows)
+    return "\n".join(k + " " * (width - display_width(k) + 2) + v for k, v in rows)
+
+
+def _relative_error(estimate, truth) -> str:
+    import numpy as np
+
+    estimate, truth = np.asarray(estimate, float), np.asarray(truth, float)
+    if estimate.size == 0 or estimate.shape != truth.shape or not np.linalg.norm(truth) > 0:
+        return "n/a"
+    return f"{np.linalg.norm(estimate - truth) / np.linalg.norm(truth):.3g}"
+

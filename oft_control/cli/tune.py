@@ -1,0 +1,141 @@
+"""``oft tune ROBOT``: gains of the adaptive OFT by a batched, robust Optuna search."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .args import (
+    _sigterm_as_interrupt,
+    add_sensor_arguments,
+    float_list,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    sensor_from_args,
+)
+
+
+def add_parser(sub) -> None:
+    """``oft tune ROBOT``: gains of the adaptive OFT by a batched, robust Optuna search."""
+    p = sub.add_parser(
+        "tune", help="tune the adaptive OFT's gains for an arm, trajectory, limits and sensor",
+        description="Search the adaptive OFT's gains (CMA-ES on Optuna; TPE for tiny budgets) "
+                    "for one task, judging each candidate by the worst of its Monte Carlo "
+                    "members (noise seeds, ±10 % plant parameters, initial offsets); write a "
+                    "preset file (oft run --preset-file), a report and a convergence figure. "
+                    "A killed run resumes from its --study-dir.")
+    p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
+    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
+                   help="desired trajectory (default T1 on two_link, home otherwise)")
+    p.add_argument("--duration", type=positive_float, default=6.0, metavar="S",
+                   help="simulated time of each run, s (default 6; settling needs the final "
+                        "2 s below 1e-3 rad)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
+                   help="RK4 step, s (default 0.001)")
+    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
+                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    p.add_argument("--theta0-scale", type=non_negative_float, default=0.0, metavar="X",
+                   help="initial estimate θ̂(0) = X·θ (default 0: no prior knowledge)")
+    add_sensor_arguments(p)
+    p.add_argument("--adapt-friction", default=None, metavar="TERMS",
+                   help="also adapt friction columns, e.g. viscous+coulomb (adds gamma_friction)")
+    p.add_argument("--trials", type=positive_int, default=200, metavar="N",
+                   help="candidates in total, counting a resumed study's (default 200)")
+    p.add_argument("--batch", type=positive_int, default=8, metavar="B",
+                   help="candidates per batch, simulated together (default 8)")
+    p.add_argument("--monte-carlo", type=non_negative_int, default=8, metavar="M",
+                   help="members per candidate, judged by the worst (default 8; ≥ 1)")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="N",
+                   help="processes simulating a batch's members (default 1)")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="seed of the sampler and the Monte Carlo draws (default 0)")
+    p.add_argument("--torque-headroom", type=non_negative_float, default=0.1, metavar="H",
+                   help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
+                        "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
+    p.add_argument("--error-margin", type=non_negative_float, default=0.3, metavar="M",
+                   help="penalise a worst final error above (1 − M)·1e-3 rad, so that fresh "
+                        "Monte Carlo draws still settle (default 0.3; 0: settling only)")
+    p.add_argument("--sampler", default="auto", choices=["auto", "cmaes", "tpe"],
+                   help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
+    p.add_argument("--space-override", action="append", default=[],
+                   metavar="NAME=LO,HI", help="search range of one dimension (k_total, k_split, "
+                   "sigma, filter_pole, b_over_sigma, xi_fraction, gamma_scale, cap_omega, "
+                   "gamma_friction); "
+                   "repeatable")
+    p.add_argument("--out", type=Path, default=Path("tuned.toml"), metavar="PRESET.toml",
+                   help="preset file to write (default tuned.toml); the report and the "
+                        "figure go next to it")
+    p.add_argument("--study-dir", type=Path, default=None, metavar="DIR",
+                   help="resumable study storage (default: <out stem>.study next to --out)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress on stderr (default: on)")
+    p.add_argument("--verify", type=Path, default=None, metavar="PRESET.toml",
+                   help="no search: print the worst-case figures of this preset file on the "
+                        "Monte Carlo set (--monte-carlo, --seed); writes nothing")
+    p.set_defaults(func=cmd_tune)
+
+
+def cmd_tune(args) -> int:
+    """Run ``oft tune`` (SIGTERM stops it like Ctrl-C; the study resumes on the next start)."""
+    return _sigterm_as_interrupt(_tune, args)
+
+
+def _tune(args) -> int:
+    """``oft tune`` once SIGTERM is handled."""
+    import shlex
+
+    from ..experiments.run_spec import RunSpec
+    from ..tuning.report import check_out_path, write_outputs
+    from ..tuning.space import parse_override
+    from ..tuning.study import TuneRequest, prepare, run_study
+
+    out = check_out_path(args.out) if args.verify is None else args.out
+    spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
+                   duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
+                   sensor=sensor_from_args(args), adapt_friction=args.adapt_friction)
+    request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,
+                          monte_carlo=args.monte_carlo, workers=args.workers, seed=args.seed,
+                          overrides=dict(parse_override(t) for t in args.space_override),
+                          sampler=args.sampler,
+                          torque_headroom=args.torque_headroom,
+                          error_margin=args.error_margin,
+                          study_dir=args.study_dir or out.with_name(out.stem + ".study"))
+    print(f"oft tune: building {spec.robot} and {args.monte_carlo} Monte Carlo members …",
+          file=sys.stderr, flush=True)
+    task = prepare(request)
+    if args.verify is not None:
+        return _verify(task, args.verify)
+    result = run_study(task, progress=args.progress)
+    command = "oft " + shlex.join(getattr(args, "argv", None) or sys.argv[1:])
+    paths = write_outputs(result, out, command)
+    s = result.best.score
+    settle = ("not settled" if s["worst_settling_s"] is None
+              else f"{s['worst_settling_s']:.3f} s")
+    print(f"best of {result.trials} trials ({result.sampler}, {result.elapsed_s:.0f} s): worst "
+          f"of {args.monte_carlo} members settles in {settle}, final error "
+          f"{s['worst_final_error_rad']:.3e} rad, clipped "
+          f"{100 * s['worst_saturated_fraction']:.3f} %, peak torque "
+          f"({', '.join(f'{p:.2f}' for p in s['peak_torque_Nm'])}) N·m "
+          f"({100 * s['peak_torque_ratio']:.1f} % of the limit)")
+    print(f"preset {paths['preset']}, report {paths['report']}, figure {paths['figure']}")
+    return 0
+
+
+def _verify(task, path: Path) -> int:
+    """``oft tune --verify``: the preset's worst case on the Monte Carlo set."""
+    from ..tuning.verify import verify_preset
+
+    s, metrics = verify_preset(task, path)
+    settle = [m["settling_time_s"] for m in metrics]
+    print(f"{path}: {len(metrics)} members, worst settling time (1e-3 rad) "
+          f"{'not settled' if s.worst_settling_s is None else f'{s.worst_settling_s:.3f} s'}"
+          f" (settled: {sum(x is not None for x in settle)}/{len(settle)}), worst final error "
+          f"{s.worst_final_error_rad:.3e} rad, clipped {100 * s.worst_saturated_fraction:.3f} %"
+          f", peak torque ({', '.join(f'{p:.2f}' for p in s.peak_torque_Nm)}) N·m "
+          f"({100 * s.peak_torque_ratio:.1f} % of the limit), failed {s.failed}, objective "
+          f"{s.value:.4g}")
+    return 0 if s.failed == 0 else 1
+
