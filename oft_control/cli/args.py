@@ -7,6 +7,9 @@ import argparse
 import signal
 import threading
 
+from ..model.engines import DEFAULT_ENGINE, ENGINES
+from ..model.friction_terms import COEFFICIENTS, FRICTION_TERMS, FRICTION_TERMS_TABLE
+
 
 def float_list(text: str) -> tuple[float, ...]:
     """Parse ``a,b,…`` into floats (argparse type)."""
@@ -95,21 +98,23 @@ def sensor_from_args(args, seed: int = 0):
 def add_plant_arguments(p) -> None:
     """The plant options (docs/theory.md §7): what the arm really is, and friction adaptation."""
     g = p.add_argument_group("plant (what the arm really is; default: the model itself)")
-    g.add_argument("--plant", default="pinocchio", choices=["pinocchio", "mujoco"],
-                   help="engine: our RK4 on Pinocchio's ABA, or MuJoCo stepping itself with the "
-                        "controller sampled at its step (needs --sample-rate)")
+    g.add_argument("--plant", default=DEFAULT_ENGINE, choices=list(ENGINES),
+                   help="engine: " + "; ".join(f"{e.name}: {e.summary}"
+                                                for e in ENGINES.values()))
     g.add_argument("--friction", default=None, metavar="PRESET",
                    help="joint friction of the plant: cicese_two_link, panda_sigmoid, or urdf "
                         "(the URDF's <dynamics damping friction>)")
     g.add_argument("--friction-model", default=None, metavar="TERMS",
-                   help="friction terms joined by '+' (viscous, coulomb, stribeck, sigmoid) "
-                        "with --viscous/--coulomb/--coulomb-smoothing")
-    g.add_argument("--viscous", type=float_list, default=None, metavar="F1,F2,…",
-                   help="viscous friction f_v, N·m·s/rad per joint")
-    g.add_argument("--coulomb", type=float_list, default=None, metavar="F1,F2,…",
-                   help="Coulomb friction f_c, N·m per joint (smoothed as f_c tanh(q̇/ε))")
-    g.add_argument("--coulomb-smoothing", type=positive_float, default=None, metavar="EPS",
-                   help="ε of the plant's Coulomb smoothing, rad/s (default 0.01)")
+                   help=f"friction terms joined by '+' ({', '.join(FRICTION_TERMS)}) with their "
+                        f"coefficients below")
+    for c in COEFFICIENTS.values():
+        terms = [t.name for t in FRICTION_TERMS_TABLE.values() if c.name in t.coefficients]
+        g.add_argument(c.flag, type=float_list, default=None, dest=f"friction_{c.name}",
+                       metavar="V" if c.shared else "V1,V2,…",
+                       help=f"{c.description}, {c.unit} "
+                            f"{'(one value or one per joint' if c.shared else '(per joint'}; "
+                            f"term {'/'.join(terms)}"
+                            f"{f'; default {c.default:g}' if c.default is not None else ''})")
     g.add_argument("--armature", type=float_list, default=None, metavar="J1,J2,…",
                    help="rotor inertia of the plant, kg·m² per joint (unmodelled unless "
                         "--adapt-friction includes rotor_inertia)")
@@ -126,8 +131,8 @@ def plant_spec_from_args(args):
     """The `PlantSpec` of the plant options."""
     from ..model.plant_spec import PlantSpec
 
-    coefficients = {k: v for k, v in (("viscous", args.viscous), ("coulomb", args.coulomb),
-                                      ("smoothing", args.coulomb_smoothing)) if v is not None}
+    coefficients = {name: getattr(args, f"friction_{name}") for name in COEFFICIENTS
+                    if getattr(args, f"friction_{name}") is not None}
     return PlantSpec(engine=args.plant, friction=args.friction,
                      friction_terms=args.friction_model, friction_coefficients=coefficients,
                      armature=args.armature, actuator_time_constant=args.actuator_lag,

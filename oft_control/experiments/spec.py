@@ -49,6 +49,8 @@ import numpy as np
 from ..controllers import CONTROLLER_CLASSES
 from ..controllers.preset_files import read_toml
 from ..errors import ConfigError
+from ..model.engines import DEFAULT_ENGINE
+from ..model.friction_terms import COEFFICIENTS
 from .inputs import preset_file_digest, resolve_robot_name, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
@@ -149,54 +151,45 @@ class ControllerSection:
     coulomb_smoothing: float = _f("float", 0.01)
 
 
-@dataclass(frozen=True)
-class PlantSection:
-    """``[plant]``: what the arm really is (docs/theory.md §7; `plant_spec.PlantSpec`).
+def _plant_spec(self, n: int | None = None, base: str | None = None):
+    """The `PlantSpec` of this section (a relative URDF resolved against `base`)."""
+    from ..model.plant_spec import PlantSpec
 
-    engine (``pinocchio`` | ``mujoco``); friction: a preset (``cicese_two_link``,
-    ``panda_sigmoid``) or ``urdf``; or friction_model (terms joined by ``+``) with the
-    coefficients viscous (N·m·s/rad), coulomb (N·m), static (N·m), stribeck_velocity (rad/s),
-    coulomb_smoothing (ε, rad/s), sigmoid_amplitude, sigmoid_slope, sigmoid_offset (one value
-    or one per joint); armature (kg·m² per joint); actuator_time_constant (s per joint); urdf
-    (a plant URDF with the model's joints, relative to the experiment file).
-    """
+    coefficients = {c.name: getattr(self, c.key) for c in COEFFICIENTS.values()
+                    if getattr(self, c.key) is not None}
 
-    engine: str = _f("str", "pinocchio")
-    friction: str | None = _f("str")
-    friction_model: str | None = _f("str")
-    viscous: list | float | None = _f("number_or_floats")
-    coulomb: list | float | None = _f("number_or_floats")
-    static: list | float | None = _f("number_or_floats")
-    stribeck_velocity: list | float | None = _f("number_or_floats")
-    coulomb_smoothing: float | None = _f("float")
-    sigmoid_amplitude: list | float | None = _f("number_or_floats")
-    sigmoid_slope: list | float | None = _f("number_or_floats")
-    sigmoid_offset: list | float | None = _f("number_or_floats")
-    armature: list | float | None = _f("number_or_floats")
-    actuator_time_constant: list | float | None = _f("number_or_floats")
-    urdf: str | None = _f("str")
+    def vector(value):
+        if value is None:
+            return None
+        return tuple(value) if isinstance(value, list) else (float(value),) * (n or 1)
+    urdf = self.urdf
+    if urdf is not None and base is not None and not Path(urdf).is_absolute():
+        urdf = str(Path(base).parent / urdf)
+    return PlantSpec(engine=self.engine, friction=self.friction,
+                     friction_terms=self.friction_model, friction_coefficients=coefficients,
+                     armature=vector(self.armature),
+                     actuator_time_constant=vector(self.actuator_time_constant), urdf=urdf)
 
-    def plant_spec(self, n: int | None = None, base: str | None = None):
-        """The `PlantSpec` of this section (a relative URDF resolved against `base`)."""
-        from ..model.plant_spec import PlantSpec
 
-        coeff_names = ("viscous", "coulomb", "static", "stribeck_velocity", "sigmoid_amplitude",
-                       "sigmoid_slope", "sigmoid_offset")
-        coefficients = {k: getattr(self, k) for k in coeff_names if getattr(self, k) is not None}
-        if self.coulomb_smoothing is not None:
-            coefficients["smoothing"] = self.coulomb_smoothing
-
-        def vector(value):
-            if value is None:
-                return None
-            return tuple(value) if isinstance(value, list) else (float(value),) * (n or 1)
-        urdf = self.urdf
-        if urdf is not None and base is not None and not Path(urdf).is_absolute():
-            urdf = str(Path(base).parent / urdf)
-        return PlantSpec(engine=self.engine, friction=self.friction,
-                         friction_terms=self.friction_model, friction_coefficients=coefficients,
-                         armature=vector(self.armature),
-                         actuator_time_constant=vector(self.actuator_time_constant), urdf=urdf)
+PlantSection = dataclasses.make_dataclass(
+    "PlantSection",
+    [("engine", str, _f("str", DEFAULT_ENGINE)), ("friction", str | None, _f("str")),
+     ("friction_model", str | None, _f("str")),
+     *((c.key, list | float | None, _f("number_or_floats", doc=f"{c.symbol}, {c.unit}"))
+       for c in COEFFICIENTS.values()),
+     ("armature", list | float | None, _f("number_or_floats")),
+     ("actuator_time_constant", list | float | None, _f("number_or_floats")),
+     ("urdf", str | None, _f("str"))],
+    namespace={"plant_spec": _plant_spec, "__module__": __name__, "__doc__": (
+        "``[plant]``: what the arm really is (docs/theory.md §7; `plant_spec.PlantSpec`).\n\n"
+        "engine (``pinocchio`` | ``mujoco``); friction: a preset (``cicese_two_link``, "
+        "``panda_sigmoid``) or ``urdf``; or friction_model (terms joined by ``+``) with the "
+        "coefficients of `friction_terms.COEFFICIENTS` under their keys (one value or one per "
+        "joint); armature (kg·m² per joint); actuator_time_constant (s per joint); urdf (a "
+        "plant URDF with the model's joints, relative to the experiment file).")},
+    frozen=True)
+"""``[plant]``: the engine, friction (a preset, or terms and the coefficients of the friction
+table under their TOML keys), armature, actuator lag and plant URDF."""
 
 
 @dataclass(frozen=True)

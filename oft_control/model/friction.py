@@ -1,7 +1,10 @@
 """Joint friction of a plant: τ_f(q̇), per joint, in the forms used to model real arms.
 
 The plant with friction is M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = sat(τ) (docs/theory.md §7).
-A `JointFriction` is a sum of the terms named in its ``model`` (joined by ``+``):
+A `JointFriction` is a sum of the terms named in its ``model`` (joined by ``+``). Every term is
+one entry of `FRICTION_TERMS_TABLE` and every coefficient one entry of `COEFFICIENTS`; the
+checks, the flat layout of the compiled law, the TOML keys and the command-line flags are all
+made from these two tables:
 
 * ``viscous``:  f_v q̇
 * ``coulomb``:  f_c tanh(q̇/ε)                       (smoothed sgn(q̇))
@@ -13,7 +16,7 @@ A `JointFriction` is a sum of the terms named in its ``model`` (joined by ``+``)
                 q̇ = 0; evaluated as A/2·[tanh(α(q̇ + s)/2) − tanh(α s/2)], which is the same
                 number without overflow of exp)
 
-e.g. ``model = "viscous+coulomb"`` in a TOML file or ``--friction viscous+coulomb`` on a
+e.g. ``model = "viscous+coulomb"`` in a TOML file or ``--friction-model viscous+coulomb`` on a
 command line. Units: q̇ in rad/s, f_v in N·m·s/rad, f_c, f_s, A in N·m, ε, v_s, s in rad/s,
 α in s/rad, τ_f in N·m.
 
@@ -26,8 +29,11 @@ h = 1 ms ε must exceed ≈ 1.7e-3 rad/s, and for the step to resolve the mode (
 RK4's local error ∝ (λh)⁵ is small) ε ≳ 0.01 rad/s. A smaller ε needs a proportionally smaller
 step; the exact sgn is not Lipschitz at all (stick–slip would need an event-driven integrator).
 
-`friction_torque_numba` / `friction_torque_flat` evaluate the same law on a flat float vector
-(layout `FLAT_FIELDS`, see `JointFriction.to_flat`) inside numba-compiled code.
+Each term's arithmetic is written once, as a scalar law in `friction_terms` that numba
+compiles: the compiled loop calls it through `friction_torque_flat` (on the flat vector of
+`JointFriction.to_flat`), and so does `JointFriction.torque`, the numpy path — no twin. Adding
+a term is one `FrictionTerm` entry with its law and one line in `friction_torque_flat`;
+`tests/model/test_friction.py` fails when the line is missing.
 """
 
 from __future__ import annotations
@@ -37,68 +43,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
+from .._compiled_cache import ensure_fresh
 from ..errors import ConfigError
-
-FRICTION_TERMS = ("viscous", "coulomb", "stribeck", "sigmoid")
-"""Names of the friction terms a ``model`` string combines with ``+``."""
-
-DEFAULT_SMOOTHING = 0.01
-"""ε of the smoothed Coulomb term tanh(q̇/ε), rad/s (see the module docstring)."""
-
-_COEFFICIENTS = ("viscous", "coulomb", "static", "stribeck_velocity", "smoothing",
-                 "sigmoid_amplitude", "sigmoid_slope", "sigmoid_offset")
-
-FLAT_FIELDS = _COEFFICIENTS
-"""Layout of the flat parameter vector of `friction_torque_numba` (length 8 n).
-
-Field-major blocks of n values each, in this order (block k holds joints 0 … n−1 at
-params[k n : (k + 1) n]):
-
-    0 viscous            f_v, N·m·s/rad   (0 when the model has no viscous part)
-    1 coulomb            f_c, N·m         (0 without Coulomb/Stribeck)
-    2 static             f_s, N·m         (= f_c without Stribeck: the exp term vanishes)
-    3 stribeck_velocity  v_s, rad/s       (1 without Stribeck; > 0)
-    4 smoothing          ε, rad/s         (> 0)
-    5 sigmoid_amplitude  A, N·m           (0 without the sigmoid term)
-    6 sigmoid_slope      α, s/rad         (1 without the sigmoid term; > 0)
-    7 sigmoid_offset     s, rad/s         (0 without the sigmoid term)
-
-and every joint follows one law (unused terms are zero by the values above):
-
-    τ_f = f_v q̇ + (f_c + (f_s − f_c) exp(−(q̇/v_s)²)) tanh(q̇/ε)
-          + A/2 · (tanh(α (q̇ + s)/2) − tanh(α s/2)).
-"""
-
-# Which coefficients each term needs; `static`/`stribeck_velocity` only for stribeck.
-_REQUIRED = {
-    "viscous": ("viscous",),
-    "coulomb": ("coulomb",),
-    "stribeck": ("viscous", "coulomb", "static", "stribeck_velocity"),
-    "sigmoid": ("sigmoid_amplitude", "sigmoid_slope", "sigmoid_offset"),
-}
-_UNITS = {"viscous": "N·m·s/rad", "coulomb": "N·m", "static": "N·m", "stribeck_velocity": "rad/s",
-          "smoothing": "rad/s", "sigmoid_amplitude": "N·m", "sigmoid_slope": "s/rad",
-          "sigmoid_offset": "rad/s"}
-
-
-def parse_model(model: str) -> tuple[str, ...]:
-    """The terms of a model string such as ``"viscous+coulomb"``, in `FRICTION_TERMS` order."""
-    if not isinstance(model, str) or not model.strip():
-        raise ConfigError(f"friction model {model!r} must be a non-empty string of terms "
-                          f"{list(FRICTION_TERMS)} joined by '+', e.g. 'viscous+coulomb'")
-    terms = [t.strip().lower() for t in model.split("+")]
-    unknown = [t for t in terms if t not in FRICTION_TERMS]
-    if unknown:
-        raise ConfigError(f"friction model {model!r}: unknown term(s) {unknown}; valid terms are "
-                          f"{list(FRICTION_TERMS)} joined by '+', e.g. 'viscous+coulomb'")
-    if len(set(terms)) != len(terms):
-        raise ConfigError(f"friction model {model!r} names a term twice")
-    if "stribeck" in terms and ({"viscous", "coulomb"} & set(terms)):
-        raise ConfigError(f"friction model {model!r}: 'stribeck' already contains the viscous "
-                          f"and Coulomb terms; use 'stribeck' (or 'stribeck+sigmoid') alone")
-    return tuple(t for t in FRICTION_TERMS if t in terms)
-
+from .friction_terms import (COEFFICIENTS, DEFAULT_SMOOTHING, FLAT_FIELDS,  # noqa: F401
+                             FRICTION_TERMS, FRICTION_TERMS_TABLE, Coefficient, FrictionTerm,
+                             coefficient_named, parse_model)
 
 @dataclass(frozen=True, eq=False)
 class JointFriction:
@@ -111,12 +62,14 @@ class JointFriction:
         coulomb: f_c, N·m, (n,), ≥ 0 (``coulomb`` and ``stribeck``).
         static: f_s, N·m, (n,), ≥ 0, the breakaway level at q̇ → 0⁺ (``stribeck``).
         stribeck_velocity: v_s, rad/s, (n,), > 0 (``stribeck``).
-        smoothing: ε, rad/s, > 0, one value or (n,) (``coulomb`` and ``stribeck``).
+        smoothing: ε, rad/s, > 0, one value or (n,) (``coulomb`` and ``stribeck``; default
+            0.01 rad/s).
         sigmoid_amplitude: A, N·m, (n,), ≥ 0 (``sigmoid``).
         sigmoid_slope: α, s/rad, (n,), > 0 (``sigmoid``).
         sigmoid_offset: s, rad/s, (n,), any finite value (``sigmoid``; Panda has s < 0 on
             some joints).
-    A coefficient the model does not use must be left out (None): it is rejected, not ignored.
+    The fields are the entries of `COEFFICIENTS`; their rules come from there. A coefficient
+    the model does not use must be left out (None): it is rejected, not ignored.
     """
 
     model: str
@@ -132,41 +85,35 @@ class JointFriction:
     def __post_init__(self) -> None:
         terms = parse_model(self.model)
         object.__setattr__(self, "model", "+".join(terms))
-        needed = {c for t in terms for c in _REQUIRED[t]}
-        smoothed = bool({"coulomb", "stribeck"} & set(terms))
-        if smoothed:
-            needed.add("smoothing")
-        given = {c for c in _COEFFICIENTS if getattr(self, c) is not None}
-        extra = sorted(given - needed)
+        needed = [c for c in COEFFICIENTS
+                  if any(c in FRICTION_TERMS_TABLE[t].coefficients for t in terms)]
+        given = {c for c in COEFFICIENTS if getattr(self, c) is not None}
+        extra = sorted(given - set(needed))
         if extra:
             raise ConfigError(f"friction model {self.model!r} does not use {extra}; it takes "
-                              f"{[c for c in _COEFFICIENTS if c in needed]}")
-        if smoothed and self.smoothing is None:
-            object.__setattr__(self, "smoothing", DEFAULT_SMOOTHING)
-        missing = [c for c in _COEFFICIENTS if c in needed and getattr(self, c) is None]
+                              f"{needed}", value=extra[0], valid=needed)
+        for c in needed:
+            if getattr(self, c) is None and COEFFICIENTS[c].default is not None:
+                object.__setattr__(self, c, COEFFICIENTS[c].default)
+        missing = [c for c in needed if getattr(self, c) is None]
         if missing:
             raise ConfigError(f"friction model {self.model!r} needs {missing} "
                               f"(one value per joint)")
-        sizes = {c: np.atleast_1d(np.asarray(getattr(self, c), dtype=float)).shape
-                 for c in needed if c != "smoothing"}
-        first = next(iter(sorted(sizes)))
-        n = sizes[first][0] if len(sizes[first]) == 1 else -1
-        for c in sorted(needed):
-            arr = np.atleast_1d(np.asarray(getattr(self, c), dtype=float)).copy()
-            if c == "smoothing" and arr.shape == (1,) and n > 0:
+        arrays = {c: np.atleast_1d(np.asarray(getattr(self, c), dtype=float)).copy()
+                  for c in needed}
+        vectors = [c for c in needed if not COEFFICIENTS[c].shared]
+        first = vectors[0] if vectors else needed[0]
+        n = arrays[first].shape[0] if arrays[first].ndim == 1 else -1
+        for c in needed:
+            arr = arrays[c]
+            if COEFFICIENTS[c].shared and arr.shape == (1,) and n > 0:
                 arr = np.full(n, arr[0])
             if arr.ndim != 1 or n <= 0 or arr.shape != (n,):
                 raise ConfigError(f"friction {c} = {np.asarray(getattr(self, c)).tolist()} "
-                                  f"{_UNITS[c]} needs one value per joint; the other "
+                                  f"{COEFFICIENTS[c].unit} needs one value per joint; the other "
                                   f"coefficients have {max(n, 0)} "
                                   f"({first} = {np.asarray(getattr(self, first)).tolist()})")
-            if not np.all(np.isfinite(arr)):
-                raise ConfigError(f"friction {c} = {arr.tolist()} {_UNITS[c]} must be finite")
-            if c in ("smoothing", "stribeck_velocity", "sigmoid_slope") and np.any(arr <= 0):
-                raise ConfigError(f"friction {c} = {arr.tolist()} {_UNITS[c]} must be > 0")
-            if c != "sigmoid_offset" and np.any(arr < 0):
-                raise ConfigError(f"friction {c} = {arr.tolist()} {_UNITS[c]} must be ≥ 0 "
-                                  f"(friction dissipates energy)")
+            COEFFICIENTS[c].check(arr.tolist())
             arr.setflags(write=False)
             object.__setattr__(self, c, arr)
 
@@ -179,8 +126,11 @@ class JointFriction:
     @property
     def num_joints(self) -> int:
         """Number of joints n."""
-        return next(getattr(self, c) for c in _COEFFICIENTS
+        return next(getattr(self, c) for c in COEFFICIENTS
                     if getattr(self, c) is not None).shape[0]
+
+    def _values(self, term: FrictionTerm) -> list[np.ndarray]:
+        return [getattr(self, c) for c in term.coefficients]
 
     # --- the law -------------------------------------------------------------------------
     def torque(self, v) -> np.ndarray:
@@ -190,63 +140,52 @@ class JointFriction:
         if v.ndim == 0 or v.shape[-1] != n:
             raise ConfigError(f"friction torque: velocity of shape {v.shape} needs a last axis "
                               f"of {n} joints")
-        tau = np.zeros_like(v)
-        terms = self.terms
-        if "viscous" in terms:
-            tau = tau + self.viscous * v
-        if "coulomb" in terms:
-            tau = tau + self.coulomb * np.tanh(v / self.smoothing)
-        if "stribeck" in terms:
-            level = self.coulomb + (self.static - self.coulomb) * np.exp(
-                -np.square(v / self.stribeck_velocity))
-            tau = tau + level * np.tanh(v / self.smoothing) + self.viscous * v
-        if "sigmoid" in terms:
-            a, alpha, s = self.sigmoid_amplitude, self.sigmoid_slope, self.sigmoid_offset
-            tau = tau + 0.5 * a * (np.tanh(0.5 * alpha * (v + s)) - np.tanh(0.5 * alpha * s))
-        return tau
+        rows = np.ascontiguousarray(v.reshape(-1, n))
+        out = np.empty_like(rows)
+        _friction_rows(self.to_flat(), rows, out)
+        return out.reshape(v.shape)
 
     def damping_slope(self) -> np.ndarray:
         """dτ_f,i/dq̇_i at q̇ = 0, N·m·s/rad (n,): the stiffness the integrator must resolve."""
-        p = self.to_flat().reshape(len(FLAT_FIELDS), -1)
-        f_v, f_c, f_s, _, eps, a, alpha, s = p
-        return f_v + f_s / eps + 0.25 * a * alpha * (1 - np.tanh(0.5 * alpha * s) ** 2)
+        slope = np.zeros(self.num_joints)
+        for name in self.terms:
+            term = FRICTION_TERMS_TABLE[name]
+            for j, values in enumerate(zip(*self._values(term))):
+                slope[j] += term.slope(*(float(x) for x in values))
+        return slope
 
     # --- flat layout and serialisation ---------------------------------------------------
     def to_flat(self) -> np.ndarray:
-        """The flat parameter vector (8 n,) of `friction_torque_numba` (layout `FLAT_FIELDS`)."""
+        """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_torque_flat`."""
         n = self.num_joints
-        terms = self.terms
-        zero, one = np.zeros(n), np.ones(n)
-        f_v = self.viscous if self.viscous is not None else zero
-        f_c = self.coulomb if self.coulomb is not None else zero
-        f_s = self.static if "stribeck" in terms else f_c
-        v_s = self.stribeck_velocity if "stribeck" in terms else one
-        eps = self.smoothing if self.smoothing is not None else np.full(n, DEFAULT_SMOOTHING)
-        sig = "sigmoid" in terms
-        blocks = [f_v, f_c, f_s, v_s, eps,
-                  self.sigmoid_amplitude if sig else zero, self.sigmoid_slope if sig else one,
-                  self.sigmoid_offset if sig else zero]
-        return np.concatenate([np.asarray(b, float) for b in blocks])
+        blocks = []
+        for term in FRICTION_TERMS_TABLE.values():
+            on = term.name in self.terms
+            blocks.append(np.full(n, 1.0 if on else 0.0))
+            values = self._values(term) if on else [np.full(n, x) for x in term.neutral]
+            blocks += [np.asarray(b, float) for b in values]
+        return np.concatenate(blocks)
 
     def to_dict(self) -> dict:
         """JSON/TOML-ready description: ``model`` and the coefficients it uses (lists)."""
         out: dict = {"model": self.model}
-        for c in _COEFFICIENTS:
+        for c in COEFFICIENTS:
             value = getattr(self, c)
             if value is not None:
                 out[c] = np.asarray(value).tolist()
         return out
 
     @classmethod
-    def from_dict(cls, d: dict) -> "JointFriction":
+    def from_dict(cls, d: dict) -> JointFriction:
         """Inverse of `to_dict`; unknown keys are rejected."""
         if not isinstance(d, dict) or "model" not in d:
             raise ConfigError(f"friction: {d!r} needs a 'model' key (terms "
                               f"{list(FRICTION_TERMS)} joined by '+')")
-        unknown = sorted(set(d) - {"model", *_COEFFICIENTS})
+        unknown = sorted(set(d) - {"model", *COEFFICIENTS})
         if unknown:
             raise ConfigError(f"friction: unknown key(s) {unknown}; valid keys: "
-                              f"{['model', *_COEFFICIENTS]}")
+                              f"{['model', *COEFFICIENTS]}", value=unknown[0],
+                              valid=["model", *COEFFICIENTS])
         return cls(**d)
 
     def __eq__(self, other) -> bool:
@@ -341,52 +280,55 @@ def coulomb_mode_rate(friction: JointFriction, inverse_inertia: np.ndarray) -> f
 
 # --- the same law on a flat vector, for compiled code ----------------------------------------
 
-def _friction_torque_flat(par, o_par, n, v, o_v, out, o_out):  # pragma: no cover - compiled
-    """τ_f of n joints on flat buffers (numba @njit; callable from other @njit code).
+ensure_fresh()   # numba's cache of this file and of the kernel that calls it: today's source
 
-    Parameters at par[o_par : o_par + 8 n] (layout `FLAT_FIELDS`), joint velocities (rad/s) at
-    v[o_v : o_v + n]; τ_f (N·m) is written to out[o_out : o_out + n]. par, v and out may be
-    the same float64 buffer (the simulation kernel's one-buffer layout).
+# One compiled law per term, in table order (the unpacking fails at import when a term is added
+# to the table without its line in `friction_torque_flat`).
+_viscous_c, _coulomb_c, _stribeck_c, _sigmoid_c = (
+    njit(cache=True)(t.law) for t in FRICTION_TERMS_TABLE.values())
+
+_BLOCK = {t.name: sum(1 + len(u.coefficients) for u in list(FRICTION_TERMS_TABLE.values())[:k])
+          for k, t in enumerate(FRICTION_TERMS_TABLE.values())}
+_VISCOUS, _COULOMB, _STRIBECK, _SIGMOID = (_BLOCK[t] for t in FRICTION_TERMS)
+
+
+@njit(cache=True)
+def friction_torque_flat(par, o_par, n, v, o_v, out, o_out):  # pragma: no cover - compiled
+    """τ_f of n joints on flat buffers (callable from other compiled code).
+
+    Parameters at par[o_par : o_par + len(FLAT_FIELDS)·n] (layout `FLAT_FIELDS`), joint
+    velocities (rad/s) at v[o_v : o_v + n]; τ_f (N·m) is written to out[o_out : o_out + n].
+    par, v and out may be the same float64 buffer (the simulation kernel's one-buffer layout).
+    One line per term of `FRICTION_TERMS_TABLE`, each calling the term's own law.
     """
     for j in range(n):
-        f_v = par[o_par + j]
-        f_c = par[o_par + n + j]
-        f_s = par[o_par + 2 * n + j]
-        v_s = par[o_par + 3 * n + j]
-        eps = par[o_par + 4 * n + j]
-        amp = par[o_par + 5 * n + j]
-        alpha = par[o_par + 6 * n + j]
-        off = par[o_par + 7 * n + j]
         x = v[o_v + j]
-        level = f_c
-        if f_s != f_c:                     # Stribeck hump only where there is one
-            r = x / v_s
-            level += (f_s - f_c) * np.exp(-r * r)
-        tau = f_v * x
-        if level != 0.0:
-            tau += level * np.tanh(x / eps)
-        if amp != 0.0:
-            tau += 0.5 * amp * (np.tanh(0.5 * alpha * (x + off)) - np.tanh(0.5 * alpha * off))
+        tau = 0.0
+        b = o_par + _VISCOUS * n + j
+        if par[b] != 0.0:
+            tau += _viscous_c(x, par[b + n])
+        b = o_par + _COULOMB * n + j
+        if par[b] != 0.0:
+            tau += _coulomb_c(x, par[b + n], par[b + 2 * n])
+        b = o_par + _STRIBECK * n + j
+        if par[b] != 0.0:
+            tau += _stribeck_c(x, par[b + n], par[b + 2 * n], par[b + 3 * n], par[b + 4 * n],
+                               par[b + 5 * n])
+        b = o_par + _SIGMOID * n + j
+        if par[b] != 0.0:
+            tau += _sigmoid_c(x, par[b + n], par[b + 2 * n], par[b + 3 * n])
         out[o_out + j] = tau
 
 
-def _friction_torque(params, v, out):  # pragma: no cover - compiled
-    """τ_f into out (n,) for velocities v (n,) and the flat parameters (8 n,)."""
-    _friction_torque_flat(params, 0, v.shape[0], v, 0, out, 0)
+@njit(cache=True)
+def friction_torque_numba(params, v, out):  # pragma: no cover - compiled
+    """τ_f into out (n,) for velocities v (n,) and the flat parameters (`to_flat`)."""
+    friction_torque_flat(params, 0, v.shape[0], v, 0, out, 0)
 
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; plain Python if it is missing
-    friction_torque_flat = _friction_torque_flat
-    friction_torque_numba = _friction_torque
-    HAVE_NUMBA = False
-else:
-    friction_torque_flat = njit(cache=True)(_friction_torque_flat)
-    _flat_compiled = friction_torque_flat
-
-    @njit(cache=True)
-    def friction_torque_numba(params, v, out):  # pragma: no cover - compiled
-        """τ_f into out (n,) for velocities v (n,) and the flat parameters (8 n,)."""
-        _flat_compiled(params, 0, v.shape[0], v, 0, out, 0)
-    HAVE_NUMBA = True
+@njit(cache=True)
+def _friction_rows(params, v, out):  # pragma: no cover - compiled
+    """τ_f of every row of v (m, n) into out (m, n): the numpy path's call of the same law."""
+    n = v.shape[1]
+    for r in range(v.shape[0]):
+        friction_torque_flat(params, 0, n, v[r], 0, out[r], 0)

@@ -14,9 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..errors import ConfigError
-
-ENGINES = ("pinocchio", "mujoco")
-"""Valid values of `PlantSpec.engine`."""
+from .engines import DEFAULT_ENGINE, engine_named
 
 
 @dataclass(frozen=True)
@@ -24,7 +22,8 @@ class PlantSpec:
     """The plant of a run.
 
     Attributes:
-        engine: ``pinocchio`` (ABA integrated by the simulator's RK4) or ``mujoco``.
+        engine: a name of the engine registry `engines.ENGINES` (``pinocchio``: ABA
+            integrated by the simulator's RK4; ``mujoco``).
         friction: a friction preset name (``cicese_two_link``, ``panda_sigmoid``), ``urdf``
             (the URDF's ``<dynamics damping friction>``), or None; `friction_terms` and the
             coefficient fields below build one instead.
@@ -37,7 +36,7 @@ class PlantSpec:
         urdf: a plant URDF other than the controller's model (None: the same robot).
     """
 
-    engine: str = "pinocchio"
+    engine: str = DEFAULT_ENGINE
     friction: str | None = None
     friction_terms: str | None = None
     friction_coefficients: dict = field(default_factory=dict)
@@ -46,9 +45,7 @@ class PlantSpec:
     urdf: str | None = None
 
     def __post_init__(self) -> None:
-        if self.engine not in ENGINES:
-            raise ConfigError(f"plant engine {self.engine!r}; valid: {list(ENGINES)}",
-                              value=self.engine, valid=list(ENGINES))
+        engine_named(self.engine)
         if self.friction is not None and self.friction_terms is not None:
             raise ConfigError(f"plant friction: give a preset ({self.friction!r}) or terms with "
                               f"coefficients ({self.friction_terms!r}), not both")
@@ -102,6 +99,7 @@ class PlantSpec:
 def plant_friction(spec: PlantSpec, robot):
     """The `JointFriction` of a plant spec for `robot` (its joint count and URDF), or None."""
     from .friction import JointFriction, friction_preset, from_urdf_dynamics
+    from .friction_terms import COEFFICIENTS
 
     n = robot.nv
     if spec.friction == "urdf":
@@ -111,16 +109,13 @@ def plant_friction(spec: PlantSpec, robot):
     elif spec.friction is not None:
         friction = friction_preset(spec.friction)
     elif spec.friction_terms is not None:
-        coeffs = {k: (v if isinstance(v, (int, float)) or k == "smoothing" else tuple(v))
-                  for k, v in spec.friction_coefficients.items()}
-        coeffs = {k: (tuple([float(v)] * n) if isinstance(v, (int, float)) and k != "smoothing"
-                      else v) for k, v in coeffs.items()}
-        valid = ("viscous", "coulomb", "static", "stribeck_velocity", "smoothing",
-                 "sigmoid_amplitude", "sigmoid_slope", "sigmoid_offset")
-        unknown = sorted(set(coeffs) - set(valid))
+        unknown = sorted(set(spec.friction_coefficients) - set(COEFFICIENTS))
         if unknown:
             raise ConfigError(f"plant friction coefficient {unknown[0]!r} is unknown; valid: "
-                              f"{list(valid)}", value=unknown[0], valid=list(valid))
+                              f"{list(COEFFICIENTS)}", value=unknown[0], valid=list(COEFFICIENTS))
+        coeffs = {k: (v if COEFFICIENTS[k].shared or not isinstance(v, (int, float))
+                      else (float(v),) * n)
+                  for k, v in spec.friction_coefficients.items()}
         friction = JointFriction(spec.friction_terms, **coeffs)
     else:
         return None

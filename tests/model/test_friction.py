@@ -103,7 +103,8 @@ def test_flat_form_on_one_shared_buffer():
     f = STRIBECK
     v = np.array([0.07, -0.2])
     buf = np.concatenate([[9.0], f.to_flat(), v, np.zeros(2)])
-    o_par, o_v, o_out = 1, 1 + 16, 1 + 18
+    size = f.to_flat().size
+    o_par, o_v, o_out = 1, 1 + size, 1 + size + 2
     friction_torque_flat(buf, o_par, 2, buf, o_v, buf, o_out)
     np.testing.assert_allclose(buf[o_out:], f.torque(v), rtol=0, atol=1e-12)
     assert buf[0] == 9.0
@@ -197,3 +198,74 @@ def test_rk4_stability_limit_of_the_coulomb_mode():
         return abs(v) / eps
     assert run(2.5) < 1e-8
     assert run(3.0) > 1e-4
+
+
+# --- the tables -------------------------------------------------------------------------------
+
+from dataclasses import fields  # noqa: E402
+
+from oft_control.model.friction_terms import (COEFFICIENTS, FRICTION_TERMS_TABLE,  # noqa: E402
+                                              coefficient_named)
+
+
+def _random_term(term, rng, n=3):
+    """A JointFriction of `term` alone with random valid coefficients."""
+    values = {}
+    for c in term.coefficients:
+        rule = COEFFICIENTS[c].rule
+        values[c] = (rng.uniform(-0.05, 0.05, n) if rule == "finite"
+                     else rng.uniform(0.05, 3.0, n))
+    if term.name == "stribeck":
+        values["static"] = values["coulomb"] + rng.uniform(0.1, 1.0, n)
+    return JointFriction(term.name, **values)
+
+
+def test_joint_friction_fields_are_the_coefficient_table():
+    """`JointFriction`'s coefficient fields are exactly `COEFFICIENTS`, in order."""
+    assert [f.name for f in fields(JointFriction)][1:] == list(COEFFICIENTS)
+
+
+@pytest.mark.parametrize("name", list(FRICTION_TERMS_TABLE))
+def test_compiled_law_has_every_term(name, rng):
+    """Each term alone: the compiled flat law equals the term's own law (≤ 1e-12 N·m) at 50
+    velocities, and the numpy path equals it too (a term left out of the flat law fails)."""
+    term = FRICTION_TERMS_TABLE[name]
+    f = _random_term(term, rng)
+    out = np.empty(3)
+    for v in rng.uniform(-1.0, 1.0, (50, 3)):
+        expected = [term.law(float(v[j]), *(float(getattr(f, c)[j]) for c in term.coefficients))
+                    for j in range(3)]
+        friction_torque_numba(f.to_flat(), v, out)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(f.torque(v), expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(FRICTION_TERMS_TABLE))
+def test_each_term_slope_is_the_derivative_at_rest(name, rng):
+    """`FrictionTerm.slope` = central difference of the law at q̇ = 0 (h = 1e-7, rtol 1e-5)."""
+    term = FRICTION_TERMS_TABLE[name]
+    f = _random_term(term, rng)
+    h = 1e-7
+    fd = (f.torque(np.full(3, h)) - f.torque(np.full(3, -h))) / (2 * h)
+    np.testing.assert_allclose(f.damping_slope(), fd, rtol=1e-5)
+
+
+def test_absent_terms_are_exactly_zero(rng):
+    """An absent term's neutral values make its law exactly 0 (the flat layout relies on it)."""
+    for term in FRICTION_TERMS_TABLE.values():
+        for v in rng.uniform(-2, 2, 20):
+            assert term.law(float(v), *term.neutral) == 0.0, term.name
+
+
+def test_coefficient_names_symbols_and_terms():
+    """A coefficient is named by name, symbol or term.symbol; errors list what is valid."""
+    assert coefficient_named("static") == "static"
+    assert coefficient_named("f_s") == "static"
+    assert coefficient_named("stribeck.f_s") == "static"
+    assert coefficient_named("sigmoid.alpha") == "sigmoid_slope"
+    with pytest.raises(ConfigError, match="the viscous term takes"):
+        coefficient_named("viscous.f_s")
+    with pytest.raises(ConfigError, match="unknown term 'dry'"):
+        coefficient_named("dry.f_c")
+    with pytest.raises(ConfigError, match=r"valid: \['viscous \(f_v"):
+        coefficient_named("mu")
