@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "oft_control"
 
 LAYERS = {
-    "errors": 0, "_lazy": 0, "_version": 0,
+    "errors": 0, "_lazy": 0, "_version": 0, "_compiled_cache": 0,
     "model": 1, "trajectory": 1,
     "regressor": 2,
     "controllers": 3,
@@ -131,3 +131,66 @@ def test_every_cited_file_exists():
             if not ((ROOT / path).exists() or (ROOT / name).parent.joinpath(path).exists()):
                 missing.append(f"{name}: {path}")
     assert missing == []
+
+
+def _string_literals(path: Path) -> list[tuple[str, int]]:
+    """(value, line) of every str constant in a file that is not a docstring (of a module,
+    class or function, or the string right after an assignment)."""
+    tree = ast.parse(path.read_text(), str(path))
+    docs = set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if not isinstance(body, list):
+            continue
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) \
+                and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant):
+            docs.add(id(body[0].value))
+        for a, b in zip(body, body[1:]):
+            if isinstance(a, (ast.Assign, ast.AnnAssign)) and isinstance(b, ast.Expr) \
+                    and isinstance(b.value, ast.Constant):
+                docs.add(id(b.value))
+    return [(n.value, n.lineno) for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs]
+
+
+def _literal_uses(names, allowed: set[str]) -> list[str]:
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = str(path.relative_to(PKG))
+        if rel in allowed:
+            continue
+        bad += [f"{rel}:{line}: {value!r}" for value, line in _string_literals(path)
+                if value in names]
+    return bad
+
+
+def test_engine_names_live_in_the_engine_registry():
+    """No engine name is a string literal outside `model/engines.py` and the engines' own
+    modules (their factories): dispatch goes through the registry."""
+    from oft_control.model.engines import ENGINES
+    own = {e.factory.split(":")[0].removeprefix("oft_control.").replace(".", "/") + ".py"
+           for e in ENGINES.values() if e.factory}
+    assert _literal_uses(set(ENGINES), {"model/engines.py", *own}) == []
+
+
+def test_friction_term_names_live_in_the_friction_table():
+    """No friction-term name is a string literal outside the friction table
+    (`model/friction_terms.py`, its presets in `model/friction.py`), the engine registry (what
+    an engine can represent), the friction columns of `regressor/friction.py` (named as the
+    coefficients they estimate) and the engines' own modules."""
+    from oft_control.model.engines import ENGINES
+    from oft_control.model.friction_terms import FRICTION_TERMS
+    own = {e.factory.split(":")[0].removeprefix("oft_control.").replace(".", "/") + ".py"
+           for e in ENGINES.values() if e.factory}
+    allowed = {"model/friction_terms.py", "model/friction.py", "model/engines.py",
+               "regressor/friction.py", *own}
+    assert _literal_uses(set(FRICTION_TERMS), allowed) == []
+
+
+def test_the_literal_rule_sees_a_dispatch_by_name(tmp_path):
+    """The checker itself: `if engine == "mujoco"` in code is a literal; the same word in a
+    docstring is not."""
+    probe = tmp_path / "probe.py"
+    probe.write_text('"""mujoco in a docstring"""\nif engine == "mujoco":\n    pass\n')
+    assert _string_literals(probe) == [("mujoco", 2)]

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..model.engines import DEFAULT_ENGINE
+from ..simulation.engine_run import check_engine
 from ..controllers import build_controller
 from ..model.variants import perturbed_plant
 from ..controllers.base import Controller
@@ -43,7 +45,7 @@ class ExperimentRun:
     controller: Controller
     options: SimulationOptions
     info: dict
-    engine: str = "pinocchio"
+    engine: str = DEFAULT_ENGINE
 
 
 def _arrays(values: dict) -> dict:
@@ -133,6 +135,10 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
         options.check_memory(n, controller.state_size, p)
     except ConfigError as exc:
         raise exc.located(f"{source}: simulation") from None
+    try:
+        check_engine(spec.plant.engine, plant, options)
+    except ConfigError as exc:
+        raise exc.located(f"{source}: plant") from None
     info.update(theta_nominal=theta_nominal.tolist(), model_scale=scale,
                 sensor=sensor.to_dict(), sample_period_s=period,
                 peak_required_torque_Nm=built.peak_required_torque.tolist())

@@ -26,7 +26,8 @@ from ..model.robot import Robot
 from ..model.catalog import load_robot
 from ..simulation import SensorModel
 from ..model.plant_spec import PlantSpec
-from ..simulation import PinocchioPlant, SimulationOptions, simulate
+from ..simulation import PinocchioPlant, SimulationOptions
+from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
 from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, MultiSineTrajectory,
                          home_trajectory, paper_trajectory)
@@ -132,6 +133,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
+    check_engine(spec.plant.engine, plant, options)
     name, trajectory = _trajectory(spec, robot)
     peak = check_feasibility(robot, trajectory, spec.duration)
     regressor, gains, theta = _model(spec, robot, trajectory, peak)
@@ -259,19 +261,17 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) ->
     """The setup with friction columns appended to the regressor: Γ_f sized from the torque
     margins (`controllers.sizing.friction_adaptation_gains`), θ̂_f(0) = 0 (docs/theory.md §7)."""
     from ..controllers.sizing import friction_adaptation_gains
-    from ..regressor.friction import FrictionAwareRegressor, friction_column_peaks
+    from ..regressor.friction import (FRICTION_COLUMNS, FrictionAwareRegressor,
+                                      friction_column_peaks)
 
     terms = [t.strip() for t in spec.adapt_friction.split("+")]
-    valid = ("viscous", "coulomb", "rotor_inertia")
-    unknown = [t for t in terms if t not in valid]
+    unknown = [t for t in terms if t not in FRICTION_COLUMNS]
     if unknown or not terms:
         raise ConfigError(f"adapt_friction = {spec.adapt_friction!r}: unknown term(s) "
-                          f"{unknown}; valid terms {list(valid)} joined by '+'",
-                          value=spec.adapt_friction, valid=list(valid))
-    reg = FrictionAwareRegressor(setup.regressor, viscous="viscous" in terms,
-                                 coulomb="coulomb" in terms,
-                                 rotor_inertia="rotor_inertia" in terms,
-                                 coulomb_smoothing=spec.coulomb_smoothing)
+                          f"{unknown}; valid terms {list(FRICTION_COLUMNS)} joined by '+'",
+                          value=spec.adapt_friction, valid=list(FRICTION_COLUMNS))
+    reg = FrictionAwareRegressor(setup.regressor, coulomb_smoothing=spec.coulomb_smoothing,
+                                 **{column: column in terms for column in FRICTION_COLUMNS})
     gains = setup.oft_gains
     gamma = np.atleast_1d(np.asarray(gains.adaptation_gain, float))
     p = setup.regressor.num_parameters
@@ -296,13 +296,11 @@ def run(spec: RunSpec) -> SimResult:
 
 
 def simulate_built(built: BuiltRun) -> SimResult:
-    """Simulate a run made by `build_run` (on its plant: the Pinocchio or the MuJoCo engine)."""
+    """Simulate a run made by `build_run` (on its plant's engine, `model.engines`)."""
     config = {"run_spec": built.spec.to_dict(),
               "peak_required_torque_Nm": built.peak_required_torque.tolist()}
-    if built.spec.plant.engine == "mujoco":
-        from ..simulation.loop_mujoco import simulate_mujoco
-        return simulate_mujoco(built.plant, built.controller, built.options, config=config)
-    return simulate(built.plant, built.controller, built.options, config=config)
+    return simulate_on(built.plant, built.controller, built.options,
+                       engine=built.spec.plant.engine, config=config)
 
 
 def fresh_result_dir(root: Path, label: str) -> Path:

@@ -56,7 +56,7 @@ from ..progress import Progress
 from .result_check import checked_summary
 from ..results.sim_result import SimResult
 from ..results.storage import is_result_folder, recover_results, save_result
-from ..simulation import simulate
+from ..simulation.engine_run import simulate_on
 from .workers import bind_to_parent
 
 log = logging.getLogger(__name__)
@@ -95,11 +95,8 @@ def execute_run(run: RunConfig, source: str = "<experiment>") -> SimResult:
     config = {"experiment_run": {**run.to_dict(), "digest": run.digest(), "source": source},
               "experiment_info": built.info}
     regressor = getattr(built.controller, "regressor", built.regressor)
-    if built.engine == "mujoco":
-        from ..simulation.loop_mujoco import simulate_mujoco
-        return simulate_mujoco(built.plant, built.controller, built.options,
-                               regressor=regressor, config=config)
-    return simulate(built.plant, built.controller, built.options, regressor, config=config)
+    return simulate_on(built.plant, built.controller, built.options, engine=built.engine,
+                       regressor=regressor, config=config)
 
 
 def run_folder(folder: Path, run: RunConfig) -> Path:

@@ -26,6 +26,11 @@ from .base import Regressor
 from ..model.robot import Robot
 
 
+FRICTION_COLUMNS = ("viscous", "coulomb", "rotor_inertia")
+"""The friction-aware regressor's column blocks (``--adapt-friction`` terms), in θ order: the
+unknowns f_v, f_c (named as the plant coefficients they estimate) and the rotor inertia J_m."""
+
+
 class FrictionAwareRegressor(Regressor):
     """`base` regressor + per-joint viscous, Coulomb and rotor-inertia columns.
 

@@ -46,6 +46,7 @@ b = 2/(solimp[1]·solref[0]) = 105 1/s by default), so
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -54,6 +55,8 @@ import pinocchio as pin
 
 from ..errors import ConfigError, RobotLoadError, format_vector
 from ..model.robot import Robot
+
+log = logging.getLogger(__name__)
 
 GRAVITY = (0.0, 0.0, -9.81)
 """Gravity of both engines, m/s² (Pinocchio's default)."""
@@ -68,6 +71,27 @@ COMPILER_OPTIONS = {"fusestatic": "false", "discardvisual": "true", "inertiafrom
                     "angle": "radian", "balanceinertia": "false", "boundmass": "0",
                     "boundinertia": "0"}
 """Attributes of the ``<mujoco><compiler/></mujoco>`` extension (see the module docstring)."""
+
+
+def build_plant(plant, dt: float, *, viscous=None, coulomb=None, armature=None) -> MujocoPlant:
+    """The MuJoCo engine's factory (`engines.ENGINES`): a `MujocoPlant` of a plant description
+    (`simulation.plant.PinocchioPlant`: its robot, its viscous + Coulomb friction, the armature of
+    its model), or with `viscous`, `coulomb`, `armature` in place of the plant's own."""
+    if plant.friction is not None and viscous is None and coulomb is None:
+        viscous, coulomb = _viscous_coulomb(plant.friction)
+    return MujocoPlant(plant.robot, dt, viscous=viscous, coulomb=coulomb, armature=armature)
+
+
+def _viscous_coulomb(friction):
+    """(f_v, f_c) of a friction model MuJoCo can represent (viscous damping + frictionloss);
+    the engine registry refuses the other terms before a run starts."""
+    if "coulomb" in friction.terms:
+        log.info("the MuJoCo plant's Coulomb friction is its frictionloss soft constraint: "
+                 "the smoothing ε of %s is not used", friction.model)
+    n = friction.num_joints
+    zero = np.zeros(n)
+    return (zero if friction.viscous is None else np.asarray(friction.viscous, float),
+            zero if friction.coulomb is None else np.asarray(friction.coulomb, float))
 
 
 def _import_mujoco():

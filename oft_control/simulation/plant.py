@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError, format_vector
+from ..model.engines import DEFAULT_ENGINE
 from ..model.robot import Robot
 
 
@@ -94,7 +95,7 @@ class PinocchioPlant:
 
     def describe(self) -> dict:
         """JSON-ready description stored in a result's ``config["plant"]``."""
-        return {"engine": "pinocchio", "robot": self.robot.name,
+        return {"engine": DEFAULT_ENGINE, "robot": self.robot.name,
                 "urdf": str(self.robot.urdf_path) if self.robot.urdf_path else None,
                 "armature": np.asarray(self.robot.model.armature, float).tolist(),
                 "friction": None if self.friction is None else self.friction.to_dict(),

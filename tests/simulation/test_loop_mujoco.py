@@ -397,7 +397,7 @@ def test_continuous_time_and_numba_are_refused(two_link):
         simulate_mujoco(built.robot, built.controller, built.options)
     pd = build_run(RunSpec(duration=0.1, controller="pd_fd"))      # no compiled law
     options = replace(pd.options, sensor=SensorModel(sample_rate_hz=1000.0), backend="numba")
-    with pytest.raises(ConfigError, match="backend 'numba' is not available on the MuJoCo"):
+    with pytest.raises(ConfigError, match="backend 'numba' is not available on the mujoco plant"):
         simulate_mujoco(pd.robot, pd.controller, options)
 
 

@@ -1,0 +1,36 @@
+"""One entry point for a run on any registered plant engine (`model.engines`): the integrated
+engine runs `run.simulate`, a stepping engine `loop_stepping.simulate_stepping`."""
+
+from __future__ import annotations
+
+from ..controllers.base import Controller
+from ..errors import ConfigError
+from ..model.engines import DEFAULT_ENGINE, engine_named
+from ..regressor.base import Regressor
+from ..results.sim_result import SimResult
+from .loop_stepping import simulate_stepping
+from .options import SimulationOptions
+from .plant import PinocchioPlant
+from .run import simulate
+
+
+def check_engine(engine: str, plant: PinocchioPlant, options: SimulationOptions) -> None:
+    """`ConfigError` naming the option to change when `engine` cannot run this plant with this
+    sensor (call it before anything is simulated)."""
+    why = engine_named(engine).refusal(
+        friction_terms=plant.friction.terms if plant.friction is not None else (),
+        actuator_lag=plant.has_lag, sampled=not options.sensor.is_continuous)
+    if why:
+        raise ConfigError(why, value=engine)
+
+
+def simulate_on(plant: PinocchioPlant, controller: Controller,
+                options: SimulationOptions | None = None, *, engine: str = DEFAULT_ENGINE,
+                regressor: Regressor | None = None, config: dict | None = None) -> SimResult:
+    """Simulate the closed loop on the plant engine called `engine` (its `Engine.kind` picks
+    the loop); arguments as for `simulate`."""
+    entry = engine_named(engine)
+    if entry.kind == "integrated":
+        return simulate(plant, controller, options, regressor, config=config)
+    return simulate_stepping(plant, controller, entry, options, regressor=regressor,
+                             config=config)
