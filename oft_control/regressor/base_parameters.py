@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from ..errors import ConfigError
 from ..model.robot import Robot
@@ -62,6 +61,8 @@ class BaseParameterRegressor(Regressor):
         rng = np.random.default_rng(seed)
         stacked = np.vstack([self._full(q, v, a)
                              for q, v, a in random_states(self.robot, samples, rng)])
+        import scipy.linalg       # here: a two-link run never needs scipy (≈ 0.3 s to import)
+
         r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
         diag = np.abs(np.diag(r))
         rank = int(np.sum(diag > rank_tol * diag[0]))

@@ -210,13 +210,13 @@ def test_absurd_sensor_and_simulation_values_are_refused_before_running(tmp_path
 def test_a_run_out_of_memory_fails_alone(tmp_path, monkeypatch):
     """A MemoryError in one run marks it failed; the other run is written."""
     import oft_control.experiments.runner as experiments
-    real = experiments.simulate
+    real = experiments.simulate_on
 
-    def simulate(plant, controller, options, regressor, config):
-        if config["experiment_run"]["label"] == "oft":
+    def simulate_on(plant, controller, options, **kwargs):
+        if kwargs["config"]["experiment_run"]["label"] == "oft":
             raise MemoryError("Unable to allocate 7.45 GiB")
-        return real(plant, controller, options, regressor, config=config)
-    monkeypatch.setattr(experiments, "simulate", simulate)
+        return real(plant, controller, options, **kwargs)
+    monkeypatch.setattr(experiments, "simulate_on", simulate_on)
     out = tmp_path / "out"
     report = run(experiment(tmp_path, "a"), out)
     assert report.executed == 1
