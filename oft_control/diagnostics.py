@@ -262,6 +262,33 @@ def identity_tolerance(num_terms: int, condition: float = 1.0) -> float:
     return ROUNDING_SAFETY * EPS * num_terms * max(condition, 1.0)
 
 
+def rank_truncation_bound(regressor, dependent_parameters: float, scale: float) -> float:
+    """Relative error of Y_base·θ_base that the rank decision itself allows: the columns
+    treated as dependent are only numerically so (|R_ii| ≤ rank_tol·|R_00|, e.g. joint frames
+    whose angles the URDF rounds), each within |R_rr| (`dropped_pivot`, the first dropped
+    pivot of the stacked QR) of the base columns' span, so Y_base θ_base − Y π is at most
+    |R_rr| · Σ|π_dependent| per stacked row; relative to `scale` (max |Y|·|θ|, N·m)."""
+    return float(regressor.dropped_pivot * dependent_parameters / max(scale, 1e-300))
+
+
+def base_identity_row(err: float, tol: float, truncation: float,
+                      dropped: float = 0.0) -> CheckRow:
+    """The Y_base·θ_base vs RNEA row: pass within rounding (`identity_tolerance`), a warning
+    when the excess is within the rank truncation bound (`rank_truncation_bound`: the model's
+    dependent columns are nearly, not exactly, dependent), FAIL beyond both."""
+    name, rule = "Y_base·θ_base vs RNEA", "100·ε·p·cond"
+    if err <= tol or truncation <= 0:
+        return _verdict(name, err, tol, rule)
+    threshold = f"≤ {tol:.1e} ({rule}), warn ≤ {tol + truncation:.1e} (|R_rr|·Σ|π_dep|)"
+    if err > tol + truncation:
+        return CheckRow(name, f"{err:.1e} rel", threshold, "FAIL")
+    return CheckRow(name, f"{err:.1e} rel", threshold, "warn",
+                    f"above rounding but within the rank truncation: columns with |R_ii| up to "
+                    f"{dropped:.1e}·|R_00| were taken as dependent, so they are nearly, not "
+                    f"exactly dependent (e.g. joint angles rounded in the URDF, 1.57 for π/2); "
+                    f"the base model reproduces RNEA to {err:.1e} relative")
+
+
 def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
                 urdf_links: dict | None = None) -> CheckReport:
     """All integrity checks of `robot` with figures; see the module docstring.
@@ -301,13 +328,15 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
     states = list(random_states(robot, samples, rng))
     full_terms = 10 * robot.num_bodies
 
-    def identity(matrix, theta, terms: int, condition: float = 1.0):
+    def identity(matrix, theta, terms: int, condition: float = 1.0, scales: list | None = None):
         err = scale = 0.0
         for q, v, a in states:
             y = matrix(q, v, a)
             tau = robot.inverse_dynamics(q, v, a)
             err = max(err, float(np.abs(y @ theta - tau).max()))
             scale = max(scale, float((np.abs(y) @ np.abs(theta)).max()), float(np.abs(tau).max()))
+        if scales is not None:
+            scales.append(scale)
         return _relative(err, scale), identity_tolerance(terms, condition)
 
     def full_vs_rnea() -> CheckRow:
@@ -334,8 +363,12 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
     def base_vs_rnea() -> CheckRow:
         reg = base[0]
         theta = reg.true_parameters(robot)
-        err, tol = identity(reg.matrix, theta, reg.num_full_parameters, reg.condition_number)
-        return _verdict("Y_base·θ_base vs RNEA", err, tol, "100·ε·p·cond")
+        scales: list[float] = []
+        err, tol = identity(reg.matrix, theta, reg.num_full_parameters, reg.condition_number,
+                            scales)
+        dependent = np.abs(reg.full_parameters(robot)[reg.dependent]).sum()
+        return base_identity_row(err, tol, rank_truncation_bound(reg, dependent, scales[0]),
+                                 reg.rank_gap[1])
     rows.append(_check("Y_base·θ_base vs RNEA", "100·ε·p·cond", base_vs_rnea))
     rows.append(_check("Ṁ − 2C skew", "10·(trunc.+round.)", lambda: skew_row(robot, states)))
 

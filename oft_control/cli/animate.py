@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .args import positive_float
+from ..errors import ConfigError
+from .args import add_robot_arguments, positive_float, robot_options
 
 
 def add_parser(sub) -> None:
@@ -23,6 +24,7 @@ def add_parser(sub) -> None:
                    help="animation frames per second, 1–60 (default 30)")
     p.add_argument("--robot", default=None, metavar="NAME_OR_URDF",
                    help="robot to draw (default: the one recorded in the result)")
+    add_robot_arguments(p, torque_limit=False)
     p.add_argument("--tip-frame", default=None, metavar="FRAME",
                    help="frame whose path is drawn (default: 'tip', else the last frame)")
     p.add_argument("--no-ghost", action="store_true", help="do not draw the desired-trajectory ghost")
@@ -39,11 +41,19 @@ def cmd_animate(args) -> int:
     from ..viz.animation import AnimationOptions, export_html, serve_live
 
     result = load_result(args.result)
+    robot = args.robot
+    if args.package_dir or args.lock_joint:
+        if robot is None:
+            raise ConfigError("--package-dir and --lock-joint apply to --robot (the recorded "
+                              "robot is loaded as it was run): add --robot NAME_OR_URDF")
+        from ..model.catalog import load_robot
+        robot = load_robot(robot, effort_limit=list(result.torque_limit), check=False,
+                           **robot_options(args))
     options = AnimationOptions(fps=args.fps, ghost=not args.no_ghost, tip_frame=args.tip_frame)
     if args.html is not None:
         from ..viz.animation import check_html_target
         check_html_target(args.html)
-        summary = export_html(result, args.html, robot=args.robot, options=options)
+        summary = export_html(result, args.html, robot=robot, options=options)
         print(html_line(args.html, summary))
         return 0
 
@@ -53,7 +63,7 @@ def cmd_animate(args) -> int:
               f"open it in a browser; press Ctrl-C to stop", flush=True)
 
     try:
-        serve_live(result, robot=args.robot, port=args.port, serve_for_s=args.serve_for,
+        serve_live(result, robot=robot, port=args.port, serve_for_s=args.serve_for,
                    options=options, on_ready=ready)
     except KeyboardInterrupt:
         print("oft animate: stopped", file=sys.stderr)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import signal
 import threading
+from pathlib import Path
 
 
 def float_list(text: str) -> tuple[float, ...]:
@@ -70,6 +71,66 @@ def gain_override(text: str) -> tuple[str, tuple[float, ...]]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=V1,V2,… with NAME one of "
                                          f"{', '.join(gain_names())}")
     return name, float_list(values)
+
+
+def torque_limits(text: str):
+    """Parse ``--torque-limit``: ``T1,T2,…`` (one per joint, N·m) → floats, or
+    ``NAME=VALUE,NAME=VALUE`` (the joints that lack a limit, or overrides) → {name: N·m}."""
+    if "=" not in text:
+        return float_list(text)
+    out: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = float("nan")
+        if not sep or not name.strip() or not 0 < number < float("inf"):
+            raise argparse.ArgumentTypeError(
+                f"{part!r} in {text!r}: expected NAME=VALUE with a torque limit VALUE > 0 N·m "
+                f"(e.g. wrist=5,gripper=2), or one number per joint (e.g. 150,15)")
+        if name.strip() in out:
+            raise argparse.ArgumentTypeError(f"joint {name.strip()!r} is named twice in {text!r}")
+        out[name.strip()] = number
+    return out
+
+
+def lock_joint(text: str) -> tuple[str, float]:
+    """Parse ``--lock-joint NAME=VALUE`` (rad or m)."""
+    name, sep, value = text.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not sep or not name.strip() or not abs(number) < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with a finite "
+                                         f"position VALUE, rad or m (e.g. gripper_joint=0.02)")
+    return name.strip(), number
+
+
+def add_robot_arguments(p, torque_limit: bool = True) -> None:
+    """The options of the commands that load a robot: ``--package-dir`` (repeatable),
+    ``--lock-joint NAME=VALUE`` (repeatable) and, with `torque_limit`, ``--torque-limit``."""
+    p.add_argument("--package-dir", action="append", type=Path, default=[], metavar="DIR",
+                   help="folder holding ROS packages for package:// meshes, searched first "
+                        "(e.g. a workspace's install/share or src); repeatable")
+    p.add_argument("--lock-joint", action="append", type=lock_joint, default=[],
+                   metavar="NAME=VALUE",
+                   help="lock a joint at VALUE (rad or m), e.g. a gripper: it is no longer a "
+                        "controlled joint; repeatable")
+    if torque_limit:
+        p.add_argument("--torque-limit", type=torque_limits, default=None,
+                       metavar="T1,T2,…|NAME=T,…",
+                       help="torque limits, N·m: one per joint, or NAME=VALUE for the joints "
+                            "without an effort limit in the URDF (or to override some) "
+                            "(default: the URDF's effort limits)")
+
+
+def robot_options(args) -> dict:
+    """``load_robot``/`RunSpec` keywords of the robot options: package_dirs, lock_joints."""
+    locks = dict(getattr(args, "lock_joint", []) or [])
+    return {"package_dirs": tuple(str(d) for d in getattr(args, "package_dir", []) or []),
+            "lock_joints": locks or None}
 
 
 def add_sensor_arguments(p) -> None:

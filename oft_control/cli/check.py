@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .args import float_list, positive_int
+from .args import add_robot_arguments, positive_int, robot_options
 
 
 def add_parser(sub) -> None:
@@ -11,8 +11,7 @@ def add_parser(sub) -> None:
                        description="Load a robot without the load-time checks and report every "
                                    "integrity check with its figure; exit status 1 on failure.")
     p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
-    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
-                   help="torque limits, N·m, one per joint (needed when the URDF has none)")
+    add_robot_arguments(p)
     p.add_argument("--samples", type=positive_int, default=20,
                    help="random states per identity check (1 … 10000, default 20)")
     p.set_defaults(func=cmd_check)
@@ -23,7 +22,8 @@ def cmd_check(args) -> int:
     from ..diagnostics import check_robot
     from ..model.catalog import load_robot
 
-    robot = load_robot(args.robot, effort_limit=args.torque_limit, check=False)
+    robot = load_robot(args.robot, effort_limit=args.torque_limit, check=False,
+                       **robot_options(args))
     report = check_robot(robot, samples=args.samples)
     print(report.format())
     return 0 if report.passed else 1

@@ -14,6 +14,7 @@ from ..controllers.registry import CONTROLLER_NAMES
 from .animate import html_line
 from .args import (
     add_plant_arguments,
+    add_robot_arguments,
     add_sensor_arguments,
     float_list,
     gain_names,
@@ -22,6 +23,7 @@ from .args import (
     non_negative_int,
     plant_spec_from_args,
     positive_float,
+    robot_options,
     sensor_from_args,
 )
 
@@ -62,8 +64,7 @@ def add_parser(sub) -> None:
                    help="simulated time, s (default 20)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
                    help="RK4 step, s (default 0.001)")
-    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
-                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    add_robot_arguments(p)
     p.add_argument("--home", type=float_list, default=None, metavar="Q1,Q2,…",
                    help="home posture of the 'home' trajectory, rad, one per joint")
     p.add_argument("--amplitude", type=positive_float, default=None, metavar="RAD",
@@ -95,7 +96,7 @@ def cmd_run(args) -> int:
                    gains=dict(args.gain) or None,
                    sensor=sensor_from_args(args, args.seed),
                    plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
-                   preset_file=args.preset_file)
+                   preset_file=args.preset_file, **robot_options(args))
     trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")

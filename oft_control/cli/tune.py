@@ -8,12 +8,13 @@ from pathlib import Path
 
 from .args import (
     _sigterm_as_interrupt,
+    add_robot_arguments,
     add_sensor_arguments,
-    float_list,
     non_negative_float,
     non_negative_int,
     positive_float,
     positive_int,
+    robot_options,
     sensor_from_args,
 )
 
@@ -35,8 +36,7 @@ def add_parser(sub) -> None:
                         "2 s below 1e-3 rad)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
                    help="RK4 step, s (default 0.001)")
-    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
-                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    add_robot_arguments(p)
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.0, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0: no prior knowledge)")
     add_sensor_arguments(p)
@@ -95,7 +95,8 @@ def _tune(args) -> int:
     out = check_out_path(args.out) if args.verify is None else args.out
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
                    duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
-                   sensor=sensor_from_args(args), adapt_friction=args.adapt_friction)
+                   sensor=sensor_from_args(args), adapt_friction=args.adapt_friction,
+                   **robot_options(args))
     request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,
                           monte_carlo=args.monte_carlo, workers=args.workers, seed=args.seed,
                           overrides=dict(parse_override(t) for t in args.space_override),

@@ -64,7 +64,9 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     sim, rob = spec.simulation, spec.robot
     spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
                                        q0_offset=sim.q0_offset, duration=sim.duration,
-                                       dt=sim.dt, torque_limit=rob.torque_limit)
+                                       dt=sim.dt, torque_limit=rob.torque_limit,
+                                       package_dirs=rob.package_dirs,
+                                       lock_joints=rob.lock_joints)
     if spec.trajectory.name is not None:
         spec_kwargs["trajectory"] = spec.trajectory.name
     if ctrl.preset is not None:

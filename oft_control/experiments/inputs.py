@@ -43,14 +43,16 @@ def robot_urdf(name: str) -> tuple[Path | None, tuple[Path, ...]]:
     return Path(source.urdf), (Path(source.package_dir),)
 
 
-def run_inputs(robot_name: str) -> dict:
-    """The digests of what a run reads: the robot's files (URDF and meshes) and the version.
+def run_inputs(robot_name: str, package_dirs: tuple[str, ...] = ()) -> dict:
+    """The digests of what a run reads: the robot's files (URDF and meshes, searched in
+    `package_dirs` first) and the version.
 
     Raises `ConfigError` when a URDF exists but cannot be read (its digest cannot be taken).
     """
     from ..results.provenance import package_version, robot_files_digest
 
-    urdf, package_dirs = robot_urdf(robot_name)
+    urdf, own_dirs = robot_urdf(robot_name)
+    package_dirs = tuple(Path(d) for d in package_dirs) + own_dirs
     try:
         files = robot_files_digest(urdf, package_dirs) if urdf is not None else None
     except (OSError, ValueError, SyntaxError) as exc:   # lxml's XMLSyntaxError is a SyntaxError

@@ -56,7 +56,11 @@ class RunSpec:
         q0_offset: q(0) − q_d(0), rad, per joint (None: start on the trajectory).
         duration: simulated time, s.
         dt: RK4 step, s.
-        torque_limit: τ_max per joint, N·m (None: the URDF's effort limits).
+        torque_limit: τ_max per joint, N·m (None: the URDF's effort limits), or
+            ``{joint: τ_max}`` for the joints that lack one (or to override them).
+        package_dirs: folders searched first for ``package://`` meshes (ROS packages).
+        lock_joints: ``{joint: value}`` (rad or m) of joints locked out of the model, e.g. a
+            gripper (not a controlled joint; its mass becomes payload of its parent link).
         home: home posture of the ``home`` trajectory, rad per joint (None: the robot's).
         amplitude: amplitude of the ``home`` trajectory, rad (None: 0.2).
         gains: overrides of single gains of the controller by name (its `gains_class`
@@ -90,10 +94,14 @@ class RunSpec:
     adapt_friction: str | None = None
     coulomb_smoothing: float = 0.01
     preset_file: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    lock_joints: dict | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready copy."""
         def plain(v):
+            if isinstance(v, tuple) and all(isinstance(x, str) for x in v):
+                return list(v)                      # package_dirs
             if isinstance(v, (tuple, np.ndarray)):
                 return np.asarray(v, dtype=float).tolist()
             if isinstance(v, dict):
@@ -128,7 +136,8 @@ def build_run(spec: RunSpec) -> BuiltRun:
     """
     controller_class(spec.controller)                  # an unknown name fails first
     _check_values(spec)
-    robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
+    robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home,
+                       package_dirs=tuple(spec.package_dirs), lock_joints=spec.lock_joints)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
@@ -150,6 +159,8 @@ def _check_values(spec: RunSpec) -> None:
         raise ConfigError(f"theta0_scale = {spec.theta0_scale!r} must be a finite number ≥ 0")
     for field_name in ("q0_offset", "home", "torque_limit"):
         value = getattr(spec, field_name)
+        if isinstance(value, dict):
+            value = list(value.values())
         if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
             raise ConfigError(f"{field_name} = {list(value)} must hold finite numbers")
 

@@ -4,7 +4,7 @@ An experiment is one robot and trajectory, a list of controllers, a sensor model
 perturbation, and optionally a sweep grid and/or a Monte Carlo count::
 
     [experiment]                     name, description, seed, output, workers
-    [robot]                          name, torque_limit
+    [robot]                          name, torque_limit, package_dirs, lock_joints
     [trajectory]                     name
     [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
     [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
@@ -82,10 +82,15 @@ class ExperimentSection:
 
 @dataclass(frozen=True)
 class RobotSection:
-    """``[robot]``: a loadable robot name or URDF path; torque limits τ_max per joint, N·m."""
+    """``[robot]``: a loadable robot name or URDF path; torque limits τ_max, N·m (one per
+    joint, or a table ``{joint = N·m}`` for the joints that lack one); ``package_dirs``
+    (folders of ROS packages for ``package://`` meshes, relative to the file); ``lock_joints``
+    (a table ``{joint = value}``, rad or m: e.g. a gripper, not a controlled joint)."""
 
     name: str = _f("str", "two_link")
-    torque_limit: tuple[float, ...] | None = _f("floats")
+    torque_limit: tuple[float, ...] | dict | None = _f("floats_or_numbers")
+    package_dirs: tuple[str, ...] = _f("strs", ())
+    lock_joints: dict | None = _f("numbers")
 
 
 @dataclass(frozen=True)
@@ -240,7 +245,9 @@ _OFT_NAMES = ("adaptive_oft", "oft_fixed_model")
 
 _KIND_TEXT = {"str": "a string", "int": "a whole number", "float": "a number",
               "floats": "a list of numbers", "number_or_floats": "a number or a list of numbers",
-              "table": "a table"}
+              "table": "a table", "strs": "a list of strings",
+              "numbers": "a table of numbers {name = number}",
+              "floats_or_numbers": "a list of numbers or a table {name = number}"}
 
 
 def _is_number(x) -> bool:
@@ -277,6 +284,17 @@ def _convert(value, kind: str, where: str):
         if not isinstance(value, dict):
             raise bad()
         return dict(value)
+    if kind == "strs":
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise bad()
+        return tuple(value)
+    if kind == "numbers":
+        if not isinstance(value, dict) or not value or not all(
+                _is_number(v) and math.isfinite(v) for v in value.values()):
+            raise bad()
+        return {str(k): float(v) for k, v in value.items()}
+    if kind == "floats_or_numbers":
+        return _convert(value, "numbers" if isinstance(value, dict) else "floats", where)
     raise AssertionError(kind)
 
 
@@ -462,6 +480,9 @@ def _resolve_robot_paths(data: dict, base: Path) -> None:
     robot = data.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("name"), str):
         robot["name"] = resolve_robot_name(robot["name"], base)
+    if isinstance(robot, dict) and isinstance(robot.get("package_dirs"), list):
+        robot["package_dirs"] = [str((base / Path(d).expanduser()).resolve())
+                                 if isinstance(d, str) else d for d in robot["package_dirs"]]
     sweep = data.get("sweep")
     if isinstance(sweep, dict) and isinstance(sweep.get("robot.name"), list):
         sweep["robot.name"] = [resolve_robot_name(v, base) if isinstance(v, str) else v
@@ -578,11 +599,12 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         document = _substituted(spec, point)
         point_spec = _apply_point(spec, point)
         name = point_spec.robot.name
-        if name not in inputs:
-            inputs[name] = run_inputs(name)
+        key = repr((name, point_spec.robot.package_dirs))
+        if key not in inputs:
+            inputs[key] = run_inputs(name, point_spec.robot.package_dirs)
         presets = {c.preset_file: preset_file_digest(c.preset_file)
                    for c in point_spec.controllers if c.preset_file is not None}
-        point_inputs = {**inputs[name], "preset_files": presets} if presets else inputs[name]
+        point_inputs = {**inputs[key], "preset_files": presets} if presets else inputs[key]
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import RobotLoadError, format_number
+from ..errors import ConfigError, RobotLoadError, format_number
 from .inertia import inertial_problems
 from .robot import Robot, neutral_posture, validated_torque_limit
 
@@ -121,7 +121,7 @@ def available_robots() -> list[RobotEntry]:
 # --- loading -----------------------------------------------------------------------------------
 
 def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...] = (), *,
-              effort_limit=None, lock_joints: tuple[str, ...] = (), home=None,
+              effort_limit=None, lock_joints=(), home=None,
               check: bool = True, source: str = "urdf", srdf: Path | None = None,
               reference_posture: str | None = None, rotor_parameters: bool = False) -> Robot:
     """Load a fixed-base arm from a URDF file (validated first; see `model.urdf.read_urdf`).
@@ -131,8 +131,10 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
             ancestor folders and ROS_PACKAGE_PATH.
         name: the robot's name (default: the file stem).
         effort_limit: τ_max per joint, N·m; required when the URDF's limits are 0, missing
-            or unbounded.
-        lock_joints: joints to lock (at the reference posture, else 0 moved inside the limits).
+            or unbounded: n values, or ``{joint: τ_max}`` for some joints (the others keep
+            the URDF's limits, which must then be usable).
+        lock_joints: joints to lock: names (locked at the reference posture, else 0 moved
+            inside the limits), or ``{joint: value}`` (rad or m; None: as for a name).
         home: home posture q (rad) of the arm after locking.
         check: run the load-time integrity checks (positive masses, physical inertias).
         srdf, reference_posture, rotor_parameters: SRDF file, posture name and whether to read
@@ -170,19 +172,26 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
             reference = np.array(model.referenceConfigurations[reference_posture])
 
     locked: dict[str, float] = {}
+    lock_values = (dict(lock_joints) if isinstance(lock_joints, dict)
+                   else dict.fromkeys(lock_joints or ()))
+    lock_joints = tuple(lock_values)
     if lock_joints:
         names = list(model.names)
         unknown = [j for j in lock_joints if j not in names]
         if unknown:
             raise RobotLoadError(f"{name}: cannot lock {unknown}: no such joint; joints are "
-                                 f"{names[1:]}")
-        q_lock = reference if reference is not None else neutral_posture(model, 0.0)
+                                 f"{names[1:]}", value=unknown, valid=names[1:])
+        q_lock = np.array(reference if reference is not None else neutral_posture(model, 0.0))
         ids = [model.getJointId(j) for j in lock_joints]
         for j, jid in zip(lock_joints, ids):
             if model.joints[jid].nq != 1:
                 raise RobotLoadError(f"{name}: joint {j!r} has {model.joints[jid].nq} "
                                      f"coordinates; only 1-dof joints can be locked")
-            locked[j] = float(q_lock[model.joints[jid].idx_q])
+            k = model.joints[jid].idx_q
+            if lock_values[j] is not None:
+                q_lock[k] = _lock_value(name, j, lock_values[j], model.lowerPositionLimit[k],
+                                        model.upperPositionLimit[k])
+            locked[j] = float(q_lock[k])
         full = model
         model = pin.buildReducedModel(full, ids, q_lock)
         model.name = name
@@ -215,14 +224,18 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
             f"{name}: joints whose position range is empty (lower = upper): {', '.join(stuck)}; "
             f"such a joint cannot move: make it type=\"fixed\", lock it (lock_joints), or give "
             f"it a range (a joint without limits is type=\"continuous\")")
+    if isinstance(effort_limit, dict):
+        effort_limit = named_effort_limits(name, joint_names, model.effortLimit, effort_limit,
+                                           info)
     if effort_limit is None:
         bad = check_finite_limits(model.effortLimit)
         if bad.size:
             raise RobotLoadError(
                 f"{name}: joints without a usable effort limit: "
                 f"{effort_limit_problems(joint_names, model.effortLimit, bad, info)}; an effort "
-                f"limit must be finite and > 0 N·m: supply {model.nv} torque limits "
-                f"(load_robot(..., effort_limit=[...]) or oft --torque-limit a,b,…)")
+                f"limit must be finite and > 0 N·m: supply them by name (oft --torque-limit "
+                f"{_name_value_hint(joint_names, bad)} or load_robot(..., effort_limit="
+                f"{{name: value}})) or all {model.nv} (--torque-limit a,b,…)")
     else:
         effort_limit = validated_torque_limit(effort_limit, name, list(model.names)[1:])
     robot = Robot(model, name, info.path, info.package_dirs, effort_limit, home, locked, source)
@@ -232,6 +245,63 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
             more = f" (and {len(problems) - 1} more; run `oft check`)" if len(problems) > 1 else ""
             raise RobotLoadError(f"{name}: {problems[0]}{more}")
     return robot
+
+
+def _lock_value(robot: str, joint: str, value, lower: float, upper: float) -> float:
+    """A lock value (rad or m) checked: finite and inside the joint's position limits."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{robot}: lock value {value!r} of joint {joint!r} is not a number "
+                          f"(--lock-joint NAME=VALUE, rad or m)", value=value) from None
+    if not np.isfinite(value) or not lower <= value <= upper:
+        raise ConfigError(f"{robot}: lock value {format_number(value)} of joint {joint!r} "
+                          f"(--lock-joint {joint}=VALUE) is outside its position limits "
+                          f"[{format_number(lower)}, {format_number(upper)}]", value=value,
+                          valid=[float(lower), float(upper)])
+    return value
+
+
+def _name_value_hint(joint_names: list[str], bad) -> str:
+    """``elbow=VALUE,wrist=VALUE`` for the joints at indices `bad`."""
+    return ",".join(f"{joint_names[i]}=VALUE" for i in bad)
+
+
+def named_effort_limits(robot: str, joint_names: list[str], urdf_limits, named: dict,
+                        info) -> np.ndarray:
+    """τ_max per joint (N·m): the URDF's limits with the joints of `named` (``{joint: N·m}``)
+    replaced; every joint left must have a usable limit. Raises `ConfigError` naming the
+    unknown joints or those still without a limit."""
+    from .urdf import check_finite_limits
+
+    unknown = [j for j in named if j not in joint_names]
+    if unknown:
+        raise ConfigError(f"{robot}: torque limit (--torque-limit NAME=VALUE) for {unknown}: "
+                          f"no such moving joint; joints are {joint_names}", value=unknown,
+                          valid=joint_names)
+    limits = np.array(urdf_limits, dtype=float)
+    for joint, value in named.items():
+        limits[joint_names.index(joint)] = float(value)
+    given = np.array([j in named for j in joint_names])
+    bad = [i for i in check_finite_limits(limits) if not given[i]]
+    if bad:
+        given_text = ",".join(f"{j}={format_number(v)}" for j, v in named.items())
+        raise ConfigError(f"{robot}: joints still without a usable effort limit: "
+                          f"{effort_limit_problems(joint_names, limits, bad, info)}; add them "
+                          f"(--torque-limit {given_text},{_name_value_hint(joint_names, bad)})",
+                          value=[joint_names[i] for i in bad])
+    return validated_torque_limit(limits, robot, joint_names)
+
+
+def _package_dir(folder) -> Path:
+    """A ``package_dirs`` entry checked: an existing folder, else `ConfigError`."""
+    path = Path(folder).expanduser()
+    if not path.is_dir():
+        raise ConfigError(f"package folder {str(path)!r} (--package-dir) "
+                          f"{'is not a folder' if path.exists() else 'does not exist'}; give a "
+                          f"folder that holds ROS packages (e.g. a workspace's install/share "
+                          f"or src)", value=str(path))
+    return path
 
 
 def effort_limit_problems(joint_names: list[str], values, bad, info) -> str:
@@ -248,34 +318,42 @@ def effort_limit_problems(joint_names: list[str], values, bad, info) -> str:
     return ", ".join(parts)
 
 
-def load_robot(spec: str | Path, *, effort_limit=None, lock_joints: tuple[str, ...] | None = None,
+def load_robot(spec: str | Path, *, effort_limit=None, lock_joints=None,
                home=None, package_dirs: tuple[Path, ...] = (), check: bool = True) -> Robot:
     """Load a fixed-base arm by bundled name, example-robot-data name, or URDF path.
 
     Args:
         spec: ``two_link`` (bundled), ``ur5``, ``panda``, … (example-robot-data; see
             `available_robots`), or the path of a ``.urdf`` file.
-        effort_limit: τ_max per joint, N·m (default: the URDF's effort limits).
-        lock_joints: joints to lock (default: none, Panda's fingers for ``panda``).
+        effort_limit: τ_max per joint, N·m (default: the URDF's effort limits): n values,
+            or ``{joint: τ_max}`` for the joints that lack one (or to override them).
+        lock_joints: joints to lock, names or ``{joint: value}`` (rad or m) (default: none,
+            Panda's fingers for ``panda``; a mapping adds to those defaults, names replace
+            them).
         home: home posture q, rad (default: SRDF reference, a catalog pose, or neutral).
-        package_dirs: extra folders for ``package://`` meshes of a URDF path.
+        package_dirs: extra folders for ``package://`` meshes (searched first), e.g. a
+            ROS workspace's ``install/share`` or ``src``.
         check: run the load-time integrity checks.
     """
     text = str(spec)
     common = dict(effort_limit=effort_limit, home=home, check=check)
+    dirs = tuple(_package_dir(d) for d in package_dirs)
     if text in bundled_robot_names():
-        return load_urdf(URDF_DIR / f"{text}.urdf", text, lock_joints=tuple(lock_joints or ()),
+        return load_urdf(URDF_DIR / f"{text}.urdf", text, dirs, lock_joints=lock_joints or (),
                          source="bundled", **common)
     if text.endswith(".urdf") or Path(text).is_file():
-        return load_urdf(Path(text), package_dirs=package_dirs,
-                         lock_joints=tuple(lock_joints or ()), **common)
+        return load_urdf(Path(text), package_dirs=dirs, lock_joints=lock_joints or (),
+                         **common)
     loaders = _erd_loaders()
     if text in loaders:
         src = _erd_source(text)
         if home is None and text in ERD_HOMES:
             common["home"] = ERD_HOMES[text]
-        locks = ERD_LOCKED_JOINTS.get(text, ()) if lock_joints is None else tuple(lock_joints)
-        return load_urdf(src.urdf, text, (src.package_dir,), lock_joints=locks,
+        defaults = ERD_LOCKED_JOINTS.get(text, ())
+        locks = (defaults if lock_joints is None else
+                 {**dict.fromkeys(defaults), **lock_joints} if isinstance(lock_joints, dict)
+                 else tuple(lock_joints))
+        return load_urdf(src.urdf, text, dirs + (src.package_dir,), lock_joints=locks,
                          source="example-robot-data", srdf=src.srdf,
                          reference_posture=src.ref_posture, rotor_parameters=src.rotor_parameters,
                          **common)

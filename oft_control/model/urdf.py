@@ -54,6 +54,8 @@ class UrdfInfo:
         unusable_effort: moving joints whose effort is missing, not finite, ≤ 0 or unbounded,
             with what the file says (``missing``, ``nan``, ``-5 N·m`` …); all are set to 0.
         package_dirs: folders D such that ``package://P/x`` resolves to ``D/P/x``.
+        missing_meshes: visual and collision meshes that were not found (``link 'l': visual
+            mesh 'package://…'``): a warning, since the dynamics do not need them.
     """
 
     path: Path
@@ -65,20 +67,42 @@ class UrdfInfo:
     package_dirs: tuple[Path, ...] = ()
     unusable_effort: dict[str, str] = field(default_factory=dict)
     mimic_joints: dict[str, str] = field(default_factory=dict)
+    missing_meshes: list[str] = field(default_factory=list)
 
 
 def _fail(path: Path, problem: str) -> RobotLoadError:
     return RobotLoadError(f"{path}: {problem}")
 
 
+def ros_package_path() -> list[Path]:
+    """The folders of the ``ROS_PACKAGE_PATH`` environment variable."""
+    return [Path(e) for e in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if e]
+
+
 def package_search_dirs(urdf_path: Path, extra: tuple[Path, ...] = ()) -> list[Path]:
     """Folders searched for ``package://P/...``: `extra`, the URDF's ancestors, ROS_PACKAGE_PATH."""
     dirs = [Path(d) for d in extra]
     dirs += list(Path(urdf_path).resolve().parents)
-    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
-        if entry:
-            dirs.append(Path(entry))
+    dirs += ros_package_path()
     return dirs
+
+
+def _package_xml_names(file: Path, package: str) -> bool:
+    """Whether a folder above `file` (resolved) is a ROS package named `package`: it holds a
+    ``package.xml`` whose ``<name>`` is `package` (a colcon ``--symlink-install`` links the
+    installed files to that source package)."""
+    from lxml import etree
+
+    for folder in file.parents:
+        manifest = folder / "package.xml"
+        if manifest.is_file():
+            try:
+                parser = etree.XMLParser(resolve_entities=False, no_network=True)
+                name = etree.parse(str(manifest), parser).getroot().findtext("name")
+            except (OSError, etree.XMLSyntaxError):
+                return False
+            return (name or "").strip() == package
+    return False
 
 
 def _inside(file: Path, folder: Path) -> bool:
@@ -90,13 +114,17 @@ def _inside(file: Path, folder: Path) -> bool:
     return True
 
 
-def resolve_mesh(uri: str, urdf_path: Path, search: list[Path]) -> tuple[Path | None, Path | None]:
+def resolve_mesh(uri: str, urdf_path: Path, search: list[Path],
+                 declared: tuple[Path, ...] = ()) -> tuple[Path | None, Path | None]:
     """(file, package dir) for a mesh URI; file is None when it cannot be found.
 
     ``package://P/rest`` is looked up as ``D/P/rest`` for every search folder D (and as
     ``D/rest`` when D itself is named P); ``file://`` and plain paths are taken relative to
-    the URDF's folder. A package URI whose file, once resolved, is not inside its package
-    folder ``D/P`` (``package://P/../../etc/passwd``, P = ``..``) raises `RobotLoadError`.
+    the URDF's folder. A package URI whose path leaves its package folder ``D/P``
+    (``package://P/../../etc/passwd``, P = ``..``) raises `RobotLoadError`, and so does one
+    that is a symbolic link to a file outside ``D/P`` unless that file lies inside a
+    `declared` folder (``--package-dir``, ROS_PACKAGE_PATH) or inside a ROS package named P
+    (a ``package.xml`` naming it: what ``colcon build --symlink-install`` links to).
     """
     if uri.startswith("package://"):
         package, _, rest = uri[len("package://"):].partition("/")
@@ -110,10 +138,16 @@ def resolve_mesh(uri: str, urdf_path: Path, search: list[Path]) -> tuple[Path | 
                     continue
                 if not file.is_file():
                     continue
-                if not _inside(file, folder):
+                lexical = Path(os.path.normpath(file)).is_relative_to(os.path.normpath(folder))
+                if not lexical or not (_inside(file, folder) or any(
+                        _inside(file, d) for d in declared)
+                        or _package_xml_names(file.resolve(), package)):
                     raise _fail(urdf_path, f"mesh URI {uri!r} points outside its package "
                                            f"folder {str(folder)!r} (to {str(file.resolve())!r});"
-                                           f" a package:// file must lie inside the package")
+                                           f" a package:// file must lie inside the package "
+                                           f"(a symbolic link may point into a --package-dir "
+                                           f"folder or a package whose package.xml names "
+                                           f"{package!r})")
                 return file, pkg_dir
         return None, None
     name = uri[len("file://"):] if uri.startswith("file://") else uri
@@ -204,27 +238,35 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
                               f"needs a non-zero axis")
 
     search = package_search_dirs(path, package_dirs)
+    declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
     found_dirs: list[Path] = [Path(d) for d in package_dirs]
+    missing_meshes: list[str] = []
     for link in urdf.robot.links:
         for kind, elements in (("visual", link.visuals), ("collision", link.collisions)):
             for element in elements:
                 mesh = element.geometry.mesh if element.geometry is not None else None
                 if mesh is None:
                     continue
-                file, pkg_dir = resolve_mesh(mesh.filename, path, search)
+                file, pkg_dir = resolve_mesh(mesh.filename, path, search, declared)
                 if file is None:
-                    raise _fail(path, f"link {link.name!r}: {kind} mesh {mesh.filename!r} not "
-                                      f"found (searched package folders: "
-                                      f"{[str(d) for d in search[:4]]}…; pass package_dirs)")
+                    missing_meshes.append(f"link {link.name!r}: {kind} mesh "
+                                          f"{mesh.filename!r}")
                 if pkg_dir is not None and pkg_dir not in found_dirs:
                     found_dirs.append(pkg_dir)
+    if missing_meshes:
+        more = f" (and {len(missing_meshes) - 3} more)" if len(missing_meshes) > 3 else ""
+        log.warning("%s: %s not found (searched %s…; give the package folder with "
+                    "--package-dir DIR or package_dirs=); meshes are not needed for the "
+                    "dynamics: the animation draws a placeholder", path,
+                    "; ".join(missing_meshes[:3]) + more, [str(d) for d in search[:4]])
 
     mimics = mimic_joints(root)
     continuous, unusable = _normalise(root)
     xml = etree.tostring(root, encoding="unicode")
     missing = [name for name, what in unusable.items() if what == "missing"]
     return UrdfInfo(path.resolve(), xml, links, {j.name: j.type for j in joints}, continuous,
-                    missing, tuple(found_dirs) or (path.resolve().parent,), unusable, mimics)
+                    missing, tuple(found_dirs) or (path.resolve().parent,), unusable, mimics,
+                    missing_meshes)
 
 
 def _read_bytes(path: Path) -> bytes:
@@ -469,3 +511,30 @@ def check_finite_limits(values: np.ndarray) -> np.ndarray:
     """Indices of effort limits that are not usable: 0, negative, non-finite or ≥ 1e30 N·m."""
     values = np.asarray(values, dtype=float)
     return np.flatnonzero(~np.isfinite(values) | (values <= 0) | (values >= UNBOUNDED_EFFORT))
+
+
+PLACEHOLDER_RADIUS = 0.03
+"""Radius, m, of the sphere drawn in place of a mesh that was not found."""
+
+
+def placeholder_urdf(urdf_path: Path, package_dirs: tuple[Path, ...] = ()) -> str | None:
+    """The URDF's XML with every mesh that cannot be found replaced by a sphere of radius
+    `PLACEHOLDER_RADIUS` (what the animation draws instead), or None when all are found."""
+    from lxml import etree
+
+    urdf_path = Path(urdf_path)
+    parser = etree.XMLParser(remove_comments=True, resolve_entities=False, no_network=True)
+    root = etree.fromstring(_read_bytes(urdf_path), parser)
+    search = package_search_dirs(urdf_path, tuple(package_dirs))
+    declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
+    replaced = 0
+    for mesh in list(root.iter("mesh")):
+        if resolve_mesh(mesh.get("filename") or "", urdf_path, search, declared)[0] is None:
+            sphere = etree.Element("sphere", radius=f"{PLACEHOLDER_RADIUS:g}")
+            mesh.getparent().replace(mesh, sphere)
+            replaced += 1
+    if not replaced:
+        return None
+    log.warning("%s: %d mesh(es) not found are drawn as spheres of radius %g m", urdf_path,
+                replaced, PLACEHOLDER_RADIUS)
+    return etree.tostring(root, encoding="unicode")

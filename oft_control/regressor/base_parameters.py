@@ -68,6 +68,9 @@ class BaseParameterRegressor(Regressor):
         self.rank_tol = rank_tol
         self.rank_gap = (float(diag[rank - 1] / diag[0]),
                          float(diag[rank] / diag[0]) if rank < diag.size else 0.0)
+        # |R_rr| of the first column treated as dependent: every dependent column of the stacked
+        # regressor lies within this 2-norm of the span of the base columns (pivoted QR).
+        self.dropped_pivot = float(diag[rank]) if rank < diag.size else 0.0
         self.independent = np.sort(perm[:rank])
         order = np.argsort(perm[:rank])            # keep the base columns in π order
         r1, r2 = r[:rank, :rank], r[:rank, rank:]

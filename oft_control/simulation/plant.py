@@ -120,7 +120,9 @@ def build_plant(spec, robot: Robot) -> PinocchioPlant:
     body = robot
     if spec.urdf is not None:
         from ..model.catalog import load_robot
-        body = load_robot(spec.urdf, effort_limit=robot.effort_limit)
+        body = load_robot(spec.urdf, effort_limit=robot.effort_limit,
+                          package_dirs=robot.package_dirs,
+                          lock_joints=dict(robot.locked_joints) or None)
         if body.joint_names != robot.joint_names:
             raise ConfigError(f"plant URDF {spec.urdf!r} has joints {body.joint_names}; the "
                               f"model {robot.name} has {robot.joint_names} (they must match, "

@@ -230,7 +230,9 @@ def result_config(plan: Plan, raw: RawRun, plant: PinocchioPlant, controller: Co
     return {
         "robot": {"name": robot.name, "urdf": str(robot.urdf_path) if robot.urdf_path else None,
                   "files_digest": robot_files_digest(robot.urdf_path, robot.package_dirs),
-                  "torque_limit_Nm": plan.limit.tolist(), "joint_names": robot.joint_names},
+                  "torque_limit_Nm": plan.limit.tolist(), "joint_names": robot.joint_names,
+                  "package_dirs": [str(d) for d in robot.package_dirs],
+                  "locked_joints": dict(robot.locked_joints)},
         "plant": plant.describe(),
         "oft_control_version": package_version(),
         "trajectory": controller.trajectory.to_dict(),

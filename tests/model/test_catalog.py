@@ -67,7 +67,8 @@ def test_bad_effort_limits_refused_unless_supplied(write_urdf):
     path = write_urdf(text)
     with pytest.raises(RobotLoadError, match=r"joints without a usable effort limit: joint1 = 0 "
                                              r"N·m, joint2 \(missing\); an effort limit must "
-                                             r"be finite and > 0 N·m: supply 3 torque limits"):
+                                             r"be finite and > 0 N·m: supply them by name \(oft "
+                                             r"--torque-limit joint1=VALUE,joint2=VALUE "):
         load_robot(path)
     r = load_robot(path, effort_limit=[5.0, 3.0, 1.0])
     np.testing.assert_allclose(r.effort_limit, [5.0, 3.0, 1.0])
@@ -115,9 +116,6 @@ def test_continuous_joint_is_an_unbounded_revolute(write_urdf):
     (lambda t: t.replace("</robot>", "</robt>"), r"XML error"),
     (lambda t: t.replace('<parent link="link1"/>', '<parent link="link9"/>'),
      r"joint 'joint2': parent link 'link9' does not exist"),
-    (lambda t: t.replace('<inertial>', '<visual><geometry><mesh filename="package://nopkg/'
-                         'meshes/x.stl"/></geometry></visual><inertial>', 1),
-     r"link 'link1': visual mesh 'package://nopkg/meshes/x.stl' not found"),
     (lambda t: t.replace('lower="-2.5" ', "", 1), r"joint 'joint1': <limit> has no lower"),
 ])
 def test_malformed_urdf_one_clear_line(write_urdf, capfd, edit, message):

@@ -29,13 +29,20 @@ def visual_models(robot: Robot):
     if robot.urdf_path is None:
         raise RobotLoadError(f"robot {robot.name!r} has no URDF file, so there is no visual "
                              f"geometry to draw")
+    from ...model.urdf import placeholder_urdf
+
     dirs = [str(d) for d in robot.package_dirs] or [str(Path(robot.urdf_path).parent)]
+    xml = placeholder_urdf(robot.urdf_path, robot.package_dirs)   # missing meshes: spheres
+
+    def build(kind):
+        if xml is None:
+            return pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), kind,
+                                         package_dirs=dirs)
+        return pin.buildGeomFromUrdfString(robot.model, xml, kind, package_dirs=dirs)
     try:
-        visual = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
-                                       package_dirs=dirs)
+        visual = build(pin.GeometryType.VISUAL)
         try:
-            collision = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path),
-                                              pin.GeometryType.COLLISION, package_dirs=dirs)
+            collision = build(pin.GeometryType.COLLISION)
         except (ValueError, RuntimeError):
             collision = None
     except (ValueError, RuntimeError) as exc:
