@@ -33,6 +33,7 @@ _EXPORTS = {
     # results
     "SimResult": "results.sim_result", "compute_metrics": "results.metrics",
     "load_result": "results.storage", "save_result": "results.storage",
+    "export_result": "results.export",
     # experiments
     "RunSpec": "experiments.run_spec", "build_run": "experiments.run_spec",
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",

@@ -9,7 +9,8 @@ _EXPORTS = {
     "SETTLE_TOLERANCE_RAD": "metrics", "save_result": "storage", "load_result": "storage",
     "check_output_folder": "storage", "claim_result_folder": "storage",
     "is_result_folder": "storage", "robot_files_digest": "provenance",
-    "package_version": "provenance",
+    "package_version": "provenance", "export_result": "export",
+    "write_owned_files": "storage",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = attach(globals(), _EXPORTS)

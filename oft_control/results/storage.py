@@ -344,3 +344,55 @@ def load_result(folder: Path) -> SimResult:
                               f"SHA-256 differs from the one in {folder / MANIFEST}); a result "
                               f"is read only as oft_control wrote it")
     return result
+
+
+def write_owned_files(folder: Path, files: dict[str, bytes]) -> list[Path]:
+    """Write `files` (name → bytes) into `folder` as oft_control's files, listed with their
+    SHA-256 in its ``manifest.json``: a result folder (its manifest gains them) or any other
+    folder (created when missing, a manifest started). Used by ``oft plot`` and ``oft export``.
+
+    Nothing is written unless every name may be: a name that exists and is not listed in the
+    manifest with its current SHA-256 (a user's file, or one changed since oft wrote it) is
+    refused, and so are a ``manifest.json`` that is not oft_control's and a version-1 result
+    (no manifest). Each file is written atomically, the manifest last. Raises `ResultError`.
+    """
+    folder = Path(os.path.abspath(folder))
+    reserved = {"result.npz", "summary.json", MANIFEST}
+    for name in files:
+        if name in reserved or "/" in name or name.startswith("."):
+            raise ResultError(f"{name!r} cannot be written as an extra file of {str(folder)!r}")
+        atomic.check_name(folder / name)
+    if folder.exists() and not folder.is_dir():
+        raise ResultError(f"output {str(folder)!r} exists and is not a folder; choose a folder")
+    listed: dict = {}
+    if (folder / MANIFEST).exists():
+        listed = read_manifest(folder)
+        if listed is None:
+            raise ResultError(f"{folder / MANIFEST} exists but was not written by oft_control; "
+                              f"choose another output folder (--out)")
+    elif is_result_folder(folder):
+        raise ResultError(f"{str(folder)!r} is a version-1 result (no {MANIFEST}); oft writes "
+                          f"no files into it: choose an output folder with --out")
+    from .provenance import file_sha256
+    refused = []
+    for name in files:
+        target = folder / name
+        if not (target.exists() or target.is_symlink()):
+            continue
+        entry = listed.get(name) or {}
+        if (target.is_symlink() or not target.is_file()
+                or file_sha256(target) != entry.get("sha256")):
+            refused.append(name)
+    if refused:
+        raise ResultError(f"{str(folder)!r} already holds {', '.join(refused)}, which "
+                          f"oft_control did not write (or which was changed since): nothing was "
+                          f"written; move {'them' if len(refused) > 1 else 'it'} out or choose "
+                          f"another output folder (--out)")
+    atomic.probe_writable(folder, needed_for=folder)
+    written = []
+    for name, data in files.items():
+        written.append(atomic.write_file(folder / name, data))
+        listed[name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    manifest = {"format": MANIFEST_MARKER, "files": dict(sorted(listed.items()))}
+    atomic.write_file(folder / MANIFEST, _json_bytes(manifest))
+    return written

@@ -164,7 +164,8 @@ def plot_torque_vs_limit(groups: dict[str, list[dict]]):
             warnings.simplefilter("ignore", RuntimeWarning)
             tau = np.nanmax(_padded([np.abs(r.tau_applied) for r in results], len(longest.t)),
                             axis=0)
-        frac = 100 * tau / np.where(limits > 0, limits, np.nan)
+        own = np.asarray(longest.torque_limit, dtype=float)     # each run's own limits
+        frac = 100 * tau / np.where(own > 0, own, np.nan)
         env = rolling_max(frac, window)
         chatter = (np.nansum(np.abs(np.diff(frac, axis=0)), axis=0)
                    > CHATTER_TV_RATIO * np.nansum(np.abs(np.diff(env, axis=0)), axis=0))
