@@ -309,7 +309,7 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
                           f"check must be an integer from 1 to {MAX_CHECK_SAMPLES}")
     if urdf_links is None and robot.urdf_path is not None:
         from .model.urdf import read_urdf
-        urdf_links = read_urdf(robot.urdf_path, robot.package_dirs).links
+        urdf_links = read_urdf(robot.urdf_path, robot.package_dirs, warn=False).links
     rows: list[CheckRow] = []
     problems = inertial_problems(robot, urdf_links)
     masses = [robot.model.inertias[j].mass for j in range(1, robot.model.njoints)]

@@ -155,8 +155,11 @@ def resolve_mesh(uri: str, urdf_path: Path, search: list[Path],
     return (candidate, None) if candidate.is_file() else (None, None)
 
 
-def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
-    """Parse and validate a URDF file; raise `RobotLoadError` with one clear line if it is bad."""
+def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True) -> UrdfInfo:
+    """Parse and validate a URDF file; raise `RobotLoadError` with one clear line if it is bad.
+
+    Meshes that are not found are listed in `UrdfInfo.missing_meshes` and, with `warn`,
+    logged as one warning (the dynamics do not need them)."""
     from lxml import etree
     import yourdfpy
 
@@ -253,7 +256,7 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = ()) -> UrdfInfo:
                                           f"{mesh.filename!r}")
                 if pkg_dir is not None and pkg_dir not in found_dirs:
                     found_dirs.append(pkg_dir)
-    if missing_meshes:
+    if missing_meshes and warn:
         more = f" (and {len(missing_meshes) - 3} more)" if len(missing_meshes) > 3 else ""
         log.warning("%s: %s not found (searched %s…; give the package folder with "
                     "--package-dir DIR or package_dirs=); meshes are not needed for the "
@@ -517,9 +520,11 @@ PLACEHOLDER_RADIUS = 0.03
 """Radius, m, of the sphere drawn in place of a mesh that was not found."""
 
 
-def placeholder_urdf(urdf_path: Path, package_dirs: tuple[Path, ...] = ()) -> str | None:
-    """The URDF's XML with every mesh that cannot be found replaced by a sphere of radius
-    `PLACEHOLDER_RADIUS` (what the animation draws instead), or None when all are found."""
+def geometry_xml(urdf_path: Path, package_dirs: tuple[Path, ...] = ()) -> str:
+    """The URDF's XML as the viewer loads it (``pin.buildGeomFromUrdfString``): normalised
+    like the model's (continuous joints, missing efforts: urdfdom refuses those), every mesh
+    that is found written as its absolute path, every mesh that is not found replaced by a
+    sphere of radius `PLACEHOLDER_RADIUS` (logged as a warning)."""
     from lxml import etree
 
     urdf_path = Path(urdf_path)
@@ -529,12 +534,15 @@ def placeholder_urdf(urdf_path: Path, package_dirs: tuple[Path, ...] = ()) -> st
     declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
     replaced = 0
     for mesh in list(root.iter("mesh")):
-        if resolve_mesh(mesh.get("filename") or "", urdf_path, search, declared)[0] is None:
-            sphere = etree.Element("sphere", radius=f"{PLACEHOLDER_RADIUS:g}")
-            mesh.getparent().replace(mesh, sphere)
+        file, _ = resolve_mesh(mesh.get("filename") or "", urdf_path, search, declared)
+        if file is None:
+            mesh.getparent().replace(mesh, etree.Element(
+                "sphere", radius=f"{PLACEHOLDER_RADIUS:g}"))
             replaced += 1
-    if not replaced:
-        return None
-    log.warning("%s: %d mesh(es) not found are drawn as spheres of radius %g m", urdf_path,
-                replaced, PLACEHOLDER_RADIUS)
+        else:
+            mesh.set("filename", str(Path(file).resolve()))
+    if replaced:
+        log.warning("%s: %d mesh(es) not found are drawn as spheres of radius %g m", urdf_path,
+                    replaced, PLACEHOLDER_RADIUS)
+    _normalise(root)
     return etree.tostring(root, encoding="unicode")

@@ -207,3 +207,19 @@ def test_nearly_dependent_columns_warn_and_real_errors_still_fail(monkeypatch):
                         lambda self, r: true_parameters(self, r) * (1 + 1e-7))
     report = check_robot(robot, samples=4)
     assert {r.name: r for r in report.rows}["Y_base·θ_base vs RNEA"].status == "FAIL"
+
+
+def test_the_example_workspace_loads_and_draws(tmp_path):
+    # examples/ros_ws: a URDF outside its package (hand mesh package://my_arm_description/…,
+    # a 12-triangle box) with a finger joint that has no effort limit, as in the README.
+    from pathlib import Path
+
+    from oft_control.viz.animation.geometry import visual_models
+
+    root = Path(__file__).resolve().parents[2] / "examples" / "ros_ws"
+    robot = load_robot(root / "my_arm_gripper.urdf", package_dirs=(root / "src",),
+                       lock_joints={"finger": 0.01})
+    assert robot.joint_names == ["shoulder", "elbow", "wrist"]
+    visual, _ = visual_models(robot)          # urdfdom itself would refuse the missing effort
+    hand = [g.geometry for g in visual.geometryObjects if g.name.startswith("hand")]
+    assert len(hand) == 1 and hand[0].num_tris == 12

@@ -29,15 +29,12 @@ def visual_models(robot: Robot):
     if robot.urdf_path is None:
         raise RobotLoadError(f"robot {robot.name!r} has no URDF file, so there is no visual "
                              f"geometry to draw")
-    from ...model.urdf import placeholder_urdf
+    from ...model.urdf import geometry_xml
 
     dirs = [str(d) for d in robot.package_dirs] or [str(Path(robot.urdf_path).parent)]
-    xml = placeholder_urdf(robot.urdf_path, robot.package_dirs)   # missing meshes: spheres
+    xml = geometry_xml(robot.urdf_path, robot.package_dirs)   # missing meshes: spheres
 
     def build(kind):
-        if xml is None:
-            return pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), kind,
-                                         package_dirs=dirs)
         return pin.buildGeomFromUrdfString(robot.model, xml, kind, package_dirs=dirs)
     try:
         visual = build(pin.GeometryType.VISUAL)
