@@ -10,7 +10,6 @@ normalised errors (larger p).
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import matplotlib
@@ -41,18 +40,9 @@ LIMIT_COLOUR = "k"
 # --- layout helpers -------------------------------------------------------------------------
 
 def joint_units(r: SimResult) -> list[tuple[str, str]]:
-    """(position unit, effort unit) of every joint: ("m", "N") for prismatic joints of the
-    URDF recorded in the result's config, ("rad", "N·m") otherwise (also when unreadable)."""
-    n = r.q.shape[1]
-    prismatic: set[str] = set()
-    urdf = (r.config.get("robot") or {}).get("urdf") if isinstance(r.config, dict) else None
-    if urdf:
-        try:
-            root = ET.parse(urdf).getroot()
-            prismatic = {j.get("name") for j in root.iter("joint") if j.get("type") == "prismatic"}
-        except (OSError, ET.ParseError):
-            prismatic = set()
-    return [("m", "N") if _name(r, i) in prismatic else ("rad", "N·m") for i in range(n)]
+    """(position unit, effort unit) of every joint (`results.export.joint_units`)."""
+    from ..results.export import joint_units as units
+    return units(r)
 
 
 def joint_grid(n: int, title: str, row_height: float = 1.7, width: float | None = None):
