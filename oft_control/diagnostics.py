@@ -373,7 +373,7 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0,
     rows.append(_check("Ṁ − 2C skew", "10·(trunc.+round.)", lambda: skew_row(robot, states)))
 
     lower, upper = robot.position_limits
-    two_link = robot.name == "two_link" and robot.source == "bundled"
+    two_link = robot.name == "two_link" and robot.source == "bundled" and not robot.locked_joints
     rows.append(_check("Ẏ_d vs time difference", "10·(trunc.+round.)",
                        lambda: ydot_row(base[0], home_trajectory(robot.home_posture(), lower,
                                                                  upper),

@@ -166,7 +166,9 @@ def _check_values(spec: RunSpec) -> None:
 
 
 def _is_two_link(robot: Robot) -> bool:
-    return robot.name == TWO_LINK and robot.source == "bundled"
+    """The paper's arm: the bundled two-link URDF with both joints (a locked joint makes it
+    another arm: base parameters, the home trajectory, margin-sized gains)."""
+    return robot.name == TWO_LINK and robot.source == "bundled" and not robot.locked_joints
 
 
 def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:

@@ -223,3 +223,43 @@ def test_the_example_workspace_loads_and_draws(tmp_path):
     visual, _ = visual_models(robot)          # urdfdom itself would refuse the missing effort
     hand = [g.geometry for g in visual.geometryObjects if g.name.startswith("hand")]
     assert len(hand) == 1 and hand[0].num_tris == 12
+
+
+@pytest.mark.parametrize("table, words", [
+    ('torque_limit = {joint2 = 7.0}', None),
+    ('torque_limit = {joint2 = "7"}', "robot.torque_limit: expected a table of numbers"),
+    ('lock_joints = ["finger"]', "robot.lock_joints: expected a table of numbers"),
+    ('package_dirs = "pkgs"', "robot.package_dirs: expected a list of strings"),
+])
+def test_robot_section_keys_are_checked(table, words):
+    from oft_control.experiments.spec import parse_experiment
+    import tomllib
+
+    data = tomllib.loads(f'[robot]\nname = "two_link"\n{table}\n'
+                         f'[[controllers]]\nname = "adaptive_oft"\n')
+    if words is None:
+        assert parse_experiment(data, "x.toml").robot.torque_limit == {"joint2": 7.0}
+    else:
+        with pytest.raises(ConfigError, match=words):
+            parse_experiment(data, "x.toml")
+
+
+def test_a_urdf_copied_out_of_example_robot_data_finds_its_meshes(tmp_path, caplog):
+    # ur5_robot.urdf refers to package://example-robot-data/robots/ur_description/meshes/…;
+    # copied elsewhere it warns without the package folder and finds all 14 with it.
+    import shutil
+
+    from oft_control.model.catalog import _erd_source
+    from oft_control.results.provenance import referenced_files
+
+    source = _erd_source("ur5")
+    copy = tmp_path / "ur5_copy.urdf"
+    shutil.copy(source.urdf, copy)
+    with caplog.at_level(logging.WARNING, logger="oft_control.model.urdf"):
+        load_robot(copy)
+    assert "(and 11 more) not found" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="oft_control.model.urdf"):
+        robot = load_robot(copy, package_dirs=(source.package_dir,))
+    assert caplog.text == "" and robot.nv == 6
+    assert len(referenced_files(copy, (source.package_dir,))) == 14
