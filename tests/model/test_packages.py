@@ -141,6 +141,8 @@ def test_lock_joint_on_the_command_line_and_in_an_experiment(tmp_path, capsys):
     assert result.joint_names == ["joint1", "joint2", "joint3"]
     assert result.config["robot"]["locked_joints"] == {"gripper": 0.01}
     assert result.config["run_spec"]["lock_joints"] == {"gripper": 0.01}
+    from oft_control.viz.animation.frames import resolve_robot
+    assert resolve_robot(result).locked_joints == {"gripper": 0.01}   # drawn as it ran
     # The same in an experiment file: [robot] lock_joints and package_dirs (relative to it).
     (tmp_path / "pkgs").mkdir()
     file = tmp_path / "exp.toml"
