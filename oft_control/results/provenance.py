@@ -31,18 +31,19 @@ def referenced_files(urdf_path: str | Path, package_dirs=()) -> list[Path]:
     """
     from lxml import etree
 
-    from ..model.urdf import package_search_dirs, resolve_mesh
+    from ..model.urdf import package_search_dirs, resolve_mesh, ros_package_path
 
     urdf_path = Path(urdf_path)
     parser = etree.XMLParser(remove_comments=True, resolve_entities=False, no_network=True)
     root = etree.parse(str(urdf_path), parser).getroot()
     search = package_search_dirs(urdf_path, tuple(Path(d) for d in package_dirs))
+    declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
     found = set()
     for mesh in root.iter("mesh"):
         uri = mesh.get("filename")
         if not uri:
             continue
-        file, _ = resolve_mesh(uri, urdf_path, search)
+        file, _ = resolve_mesh(uri, urdf_path, search, declared)
         if file is not None:
             found.add(Path(file).resolve())
     return sorted(found)

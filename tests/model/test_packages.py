@@ -63,8 +63,11 @@ def test_symlink_to_a_file_outside_every_package_is_refused(tmp_path):
     os.symlink(secret, share / "my_arm" / "meshes" / "link1.stl")
     with pytest.raises(RobotLoadError, match="points outside its package folder"):
         load_robot(copy, package_dirs=(share,))
-    # Declaring the folder the link points into accepts it (the user vouches for it).
+    # Declaring the folder the link points into accepts it (the user vouches for it), for
+    # loading and for the digest of the robot's files that a result records.
     assert load_robot(copy, package_dirs=(share, tmp_path)).nv == 3
+    from oft_control.results.provenance import referenced_files
+    assert referenced_files(copy, (share, tmp_path)) == [secret.resolve()]
 
 
 def test_missing_visual_mesh_is_a_warning_and_drawn_as_a_sphere(tmp_path, caplog):
