@@ -179,8 +179,9 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
         names = list(model.names)
         unknown = [j for j in lock_joints if j not in names]
         if unknown:
-            raise RobotLoadError(f"{name}: cannot lock {unknown}: no such joint; joints are "
-                                 f"{names[1:]}", value=unknown, valid=names[1:])
+            raise RobotLoadError(f"{name}: cannot lock {unknown} (--lock-joint): no such "
+                                 f"joint; joints are {names[1:]}", value=unknown,
+                                 valid=names[1:])
         q_lock = np.array(reference if reference is not None else neutral_posture(model, 0.0))
         ids = [model.getJointId(j) for j in lock_joints]
         for j, jid in zip(lock_joints, ids):
