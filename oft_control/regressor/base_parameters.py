@@ -14,9 +14,11 @@ from .base import Regressor, _as_batch
 
 
 def full_regressor(robot: Robot, q, v, a) -> np.ndarray:
-    """Pinocchio's joint-torque regressor Y_full (n × 10·bodies) with Y_full π = RNEA − armature·a."""
-    return pin.computeJointTorqueRegressor(robot.model, robot.data, np.asarray(q, float),
-                                           np.asarray(v, float), np.asarray(a, float)).copy()
+    """Pinocchio's joint-torque regressor Y_full (n × 10·bodies) with Y_full π = RNEA − armature·a
+    (always 2-D: Pinocchio returns a one-joint arm's single row as a vector)."""
+    y = pin.computeJointTorqueRegressor(robot.model, robot.data, np.asarray(q, float),
+                                        np.asarray(v, float), np.asarray(a, float))
+    return np.array(y, dtype=float).reshape(robot.nv, -1)
 
 
 def random_states(robot: Robot, count: int, rng: np.random.Generator):
@@ -126,9 +128,10 @@ class BaseParameterRegressor(Regressor):
                 out[k] = self._y(q[k], v[k], a[k])
         else:                      # hot path of the reference precompute: no temporaries
             model, data, cols = self.robot.model, self.robot.data, self.independent
-            regressor = pin.computeJointTorqueRegressor
-            for k in range(q.shape[0]):
-                np.take(regressor(model, data, q[k], v[k], a[k]), cols, axis=1, out=out[k])
+            regressor, n = pin.computeJointTorqueRegressor, self.num_joints
+            for k in range(q.shape[0]):        # reshape: a one-joint arm's row comes as a vector
+                np.take(regressor(model, data, q[k], v[k], a[k]).reshape(n, -1), cols, axis=1,
+                        out=out[k])
         return out[0] if single else out
 
     def _along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:

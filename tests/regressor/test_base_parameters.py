@@ -88,3 +88,19 @@ def test_armature_columns():
     q, v, a = _states(robot, 1)[0]
     assert np.abs(plain.matrix(q, v, a) @ plain.true_parameters(robot)
                   - robot.inverse_dynamics(q, v, a)).max() > 1e-3
+
+
+def test_a_one_joint_arm_has_a_two_dimensional_regressor():
+    """Two-link with joint2 locked at 0.1 rad is a one-joint arm: Pinocchio returns its regressor
+    row as a vector; Y_base (1 × p) · θ_base = RNEA (≤ 1e-10 N·m) at 10 random states, and a
+    batch of states gives (10, 1, p)."""
+    robot = load_robot("two_link", lock_joints={"joint2": 0.1})
+    assert robot.nv == 1
+    reg = BaseParameterRegressor(robot)
+    theta = reg.true_parameters(robot)
+    q, v, a = (np.array(x) for x in zip(*_states(robot)))
+    y = reg.matrix(q, v, a)
+    assert y.shape == (10, 1, reg.num_parameters)
+    for k in range(10):
+        np.testing.assert_allclose(y[k] @ theta, robot.inverse_dynamics(q[k], v[k], a[k]),
+                                   atol=1e-10)
