@@ -68,14 +68,15 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
                                        q0_offset=sim.q0_offset, duration=sim.duration,
                                        dt=sim.dt, torque_limit=rob.torque_limit,
                                        package_dirs=rob.package_dirs,
-                                       lock_joints=rob.lock_joints)
+                                       lock_joints=rob.lock_joints,
+                                       sensor=sensor_model(spec.sensor, 0))   # seed: per run
+
     if spec.trajectory.name is not None:
         spec_kwargs["trajectory"] = spec.trajectory.name
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
         spec_kwargs["preset_file"] = ctrl.preset_file
-        spec_kwargs["sensor"] = sensor_model(spec.sensor, 0)   # compared with [tuned_for]
     try:
         spec_kwargs.update(plant=spec.plant.plant_spec(base=source),
                            adapt_friction=ctrl.adapt_friction,
