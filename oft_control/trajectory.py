@@ -6,11 +6,15 @@ s_i(t) = 1 − exp(−α_i t³), so the trajectory starts at rest (q̇_d(0) = q�
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from .errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -24,6 +28,27 @@ class TrajectorySample:
     qd: np.ndarray
     qdd: np.ndarray
     qddd: np.ndarray
+
+
+class DesiredTrajectory(Protocol):
+    """What a desired trajectory offers the controllers, the regressor and the checks: the
+    multi-sines here and the fitted user trajectories (`trajectory_file.SplineTrajectory`)."""
+
+    name: str
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints n."""
+
+    @property
+    def offset(self) -> np.ndarray:
+        """A representative posture, rad (n,): where margin-sized gains take M_ii."""
+
+    def evaluate(self, t) -> TrajectorySample:
+        """q_d and its first three time derivatives at time(s) t (s)."""
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description that identifies the trajectory (the regressor's memo key)."""
 
 
 @dataclass(frozen=True)
@@ -129,7 +154,8 @@ HOME_TRAJECTORY_NAME = "home"
 
 def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float = 1.0,
                     ramp_rate: float = 2.0, margin: float = 0.05,
-                    name: str = HOME_TRAJECTORY_NAME) -> MultiSineTrajectory:
+                    name: str = HOME_TRAJECTORY_NAME, joint_names=None,
+                    requested: bool = True) -> MultiSineTrajectory:
     """A smooth default trajectory for an n-joint arm: two sines per joint around `home`.
 
     q_d,i = b_i + (1 − exp(−α t³)) (0.7 A_i sin(ω_i t) + 0.3 A_i sin(2.1 ω_i t)) with
@@ -145,6 +171,9 @@ def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float
         frequency: ω of joint 1, rad/s, > 0.
         ramp_rate: α of the smooth start, 1/s³.
         margin: distance kept from the limits, rad.
+        joint_names: names of the joints in messages (default ``joint 1``, …).
+        requested: `home` and `amplitude` are the user's: a reduced amplitude or a moved
+            home posture is a warning (else, for defaults, an info message), naming the joint.
     """
     home = np.asarray(home, dtype=float).ravel()
     lo = np.asarray(lower, dtype=float).ravel()
@@ -170,7 +199,23 @@ def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float
                           f"{(hi - lo)[bad].round(4).tolist()} rad, too small for a margin of "
                           f"{margin} rad")
     offset = np.clip(home, bounded_lo + margin + amp, bounded_hi - margin - amp)
+    _report_changes(amplitude, amp, home, offset, margin, joint_names, requested)
     omega = frequency * (1.0 + 0.15 * np.arange(n))
     amplitudes = np.stack([0.7 * amp, 0.3 * amp], axis=1)
     frequencies = np.stack([omega, 2.1 * omega], axis=1)
     return MultiSineTrajectory(name, offset, amplitudes, frequencies, np.full(n, ramp_rate))
+
+
+def _report_changes(amplitude: float, amp: np.ndarray, home: np.ndarray, offset: np.ndarray,
+                    margin: float, joint_names, requested: bool) -> None:
+    """Say which joints got a smaller amplitude or a moved home posture (never silently)."""
+    names = list(joint_names) if joint_names is not None else \
+        [f"joint {i + 1}" for i in range(home.size)]
+    notes = [f"{names[i]}: amplitude {amplitude:g} rad reduced to {amp[i]:.4g} rad (its range "
+             f"leaves {amp[i]:.4g} rad each side with a {margin:g} rad margin)"
+             for i in np.flatnonzero(amp < amplitude)]
+    notes += [f"{names[i]}: home {home[i]:.4g} rad moved to {offset[i]:.4g} rad (to keep the "
+              f"amplitude {amp[i]:.4g} rad and the {margin:g} rad margin inside its limits)"
+              for i in np.flatnonzero(np.abs(offset - home) > 1e-12)]
+    if notes:
+        (log.warning if requested else log.info)("home trajectory: %s", "; ".join(notes))

@@ -51,9 +51,10 @@ def add_parser(sub) -> None:
     p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLER_NAMES),
                    help="controller (default adaptive_oft; baselines take gains derived from "
                         "the OFT gains)")
-    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
-                   help="desired trajectory: T1–T3 (two-link arm) or home (two sines per joint "
-                        "around the home posture; default T1 on two_link, home otherwise)")
+    p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
+                   help="desired trajectory: T1–T3 (two-link arm), home (two sines per joint "
+                        "around the home posture; default T1 on two_link, home otherwise), or "
+                        "a .csv (t, q_<joint>…) or .toml (waypoints) file: docs/trajectories.md")
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
     p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
@@ -85,7 +86,8 @@ def add_parser(sub) -> None:
 
 def cmd_run(args) -> int:
     """Run ``oft run``."""
-    from ..experiments.run_spec import RunSpec, build_run, fresh_result_dir, simulate_built
+    from ..experiments.run_spec import (RunSpec, build_run, fresh_result_dir,
+                                        is_trajectory_file, simulate_built)
     from ..results.storage import check_output_folder, claim_result_folder, save_result
 
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
@@ -96,7 +98,8 @@ def cmd_run(args) -> int:
                    sensor=sensor_from_args(args, args.seed),
                    plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
                    preset_file=args.preset_file)
-    trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
+    trajectory = Path(spec.trajectory).stem if is_trajectory_file(spec.trajectory) else (
+        spec.trajectory or ("T1" if spec.robot == "two_link" else "home"))
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
     check_output_folder(out)
@@ -136,7 +139,8 @@ def cmd_run(args) -> int:
     sim_time = time.perf_counter() - start
     resolved = replace(spec, trajectory=result.config.get("run_spec", {}).get("trajectory",
                                                                           spec.trajectory))
-    print(format_summary(result.metrics(), resolved, out, sim_time, times))
+    print(format_summary(result.metrics(), resolved, out, sim_time, times,
+                         fit=getattr(built.trajectory, "fit_summary", None)))
     if args.html is not None:
         from ..viz.animation import export_html
         _stage(f"writing the animation {args.html} …")
@@ -173,9 +177,10 @@ def _wall_text(wall: float, duration: float, times: dict[str, float] | None) -> 
 
 
 def format_summary(m: dict, spec, out: Path, wall: float,
-                   times: dict[str, float] | None = None) -> str:
-    """A readable table of the run's metrics; `wall` is the total wall time, s, and `times`
-    its split by stage (build, simulation, saving, figures), s."""
+                   times: dict[str, float] | None = None, fit: str | None = None) -> str:
+    """A readable table of the run's metrics; `wall` is the total wall time, s, `times`
+    its split by stage (build, simulation, saving, figures), s, and `fit` what was fitted
+    to a user's trajectory samples."""
     def vec(values, fmt=None):
         def one(v):
             return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
@@ -187,6 +192,7 @@ def format_summary(m: dict, spec, out: Path, wall: float,
     settle = m["settling_time_s"]
     rows = [
         ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
+        *([("trajectory fit", fit)] if fit else []),
         ("controller / preset", f"{spec.controller} / "
          f"{spec.preset_file or spec.preset}"
          + (f" + friction columns {spec.adapt_friction}" if spec.adapt_friction else "")),

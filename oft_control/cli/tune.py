@@ -28,8 +28,9 @@ def add_parser(sub) -> None:
                     "preset file (oft run --preset-file), a report and a convergence figure. "
                     "A killed run resumes from its --study-dir.")
     p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
-    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
-                   help="desired trajectory (default T1 on two_link, home otherwise)")
+    p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
+                   help="desired trajectory: T1–T3, home, or a .csv/.toml trajectory file "
+                        "(docs/trajectories.md; default T1 on two_link, home otherwise)")
     p.add_argument("--duration", type=positive_float, default=6.0, metavar="S",
                    help="simulated time of each run, s (default 6; settling needs the final "
                         "2 s below 1e-3 rad)")

@@ -20,7 +20,8 @@ def required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: flo
 def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
                       dt: float = 1e-3) -> np.ndarray:
     """Return sup_t |τ_d| (N·m) or raise `InfeasibleTrajectoryError` naming the joints over limit."""
-    peak = np.abs(required_torque(robot, trajectory, duration, dt)).max(axis=0)
+    need = np.abs(required_torque(robot, trajectory, duration, dt))
+    peak = need.max(axis=0)
     over = np.flatnonzero(~(peak < robot.effort_limit))   # NaN counts as over
     if over.size:
         names = robot.joint_names
@@ -28,10 +29,12 @@ def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: f
         def num(x: float) -> str:
             return f"{x:.1f}" if abs(x) >= 1 else f"{x:.3g}"
 
+        first, joint = (int(x) for x in np.argwhere(~(need < robot.effort_limit))[0])
         detail = "; ".join(f"{names[i]} needs {num(peak[i])} N·m, has {num(robot.effort_limit[i])}"
                            for i in over)
         raise InfeasibleTrajectoryError(
             f"trajectory {trajectory.name!r} is infeasible on {robot.name}: it needs up to "
             f"{format_vector(peak, 'N·m')} but the torque limits are "
-            f"{format_vector(robot.effort_limit, 'N·m')} ({detail})")
+            f"{format_vector(robot.effort_limit, 'N·m')} ({detail}); first over the limit "
+            f"at t = {first * dt:.3g} s ({names[joint]})")
     return peak

@@ -28,7 +28,7 @@ from ..simulation import SensorModel
 from ..model.plant_spec import PlantSpec
 from ..simulation import PinocchioPlant, SimulationOptions, simulate
 from ..simulation.plant import build_plant
-from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, MultiSineTrajectory,
+from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
                          home_trajectory, paper_trajectory)
 
 log = logging.getLogger(__name__)
@@ -46,8 +46,9 @@ class RunSpec:
 
     Attributes:
         robot: bundled name, example-robot-data name or URDF path.
-        trajectory: ``T1``/``T2``/``T3`` (two-link arm) or ``home`` (any arm: two sines per
-            joint around the home posture); None: T1 on the two-link arm, home otherwise.
+        trajectory: ``T1``/``T2``/``T3`` (two-link arm), ``home`` (any arm: two sines per
+            joint around the home posture), or the path of a ``.csv``/``.toml`` trajectory
+            file (`trajectory_file`); None: T1 on the two-link arm, home otherwise.
         preset: gain preset: ``recommended``, ``seed`` or ``high_gamma`` on the two-link arm; any other arm
             has ``recommended`` only (gains sized per joint from the torque margin, capped by
             inertia: `margin_sized_gains`).
@@ -59,6 +60,10 @@ class RunSpec:
         torque_limit: τ_max per joint, N·m (None: the URDF's effort limits).
         home: home posture of the ``home`` trajectory, rad per joint (None: the robot's).
         amplitude: amplitude of the ``home`` trajectory, rad (None: 0.2).
+        waypoints: ((t, (q_1, …, q_n)), …), s and rad: a trajectory through these waypoints
+            (with `trajectory` None), fitted like a trajectory file's waypoints.
+        smoothing: knot spacing of a trajectory file's or the waypoints' least-squares fit, s
+            (0 interpolates every sample; None: 0.1 s for a CSV, 0 for waypoints).
         gains: overrides of single gains of the controller by name (its `gains_class`
             fields), e.g. ``{"k_stiffness": [20, 20, 10, 5, 5, 2]}`` (applied after the
             preset or sizing; baselines derive their defaults from the OFT gains).
@@ -84,6 +89,8 @@ class RunSpec:
     torque_limit: tuple[float, ...] | None = None
     home: tuple[float, ...] | None = None
     amplitude: float | None = None
+    waypoints: tuple | None = None
+    smoothing: float | None = None
     gains: dict | None = None
     sensor: SensorModel = SensorModel()
     plant: PlantSpec = PlantSpec()
@@ -94,6 +101,8 @@ class RunSpec:
     def to_dict(self) -> dict:
         """JSON-ready copy."""
         def plain(v):
+            if isinstance(v, (tuple, list)) and any(isinstance(x, (tuple, list)) for x in v):
+                return [plain(x) for x in v]          # waypoints: (t, (q_1, …)) pairs
             if isinstance(v, (tuple, np.ndarray)):
                 return np.asarray(v, dtype=float).tolist()
             if isinstance(v, dict):
@@ -111,7 +120,7 @@ class BuiltRun:
     spec: RunSpec
     robot: Robot
     regressor: Regressor
-    trajectory: MultiSineTrajectory
+    trajectory: DesiredTrajectory
     controller: Controller
     options: SimulationOptions
     peak_required_torque: np.ndarray
@@ -133,6 +142,8 @@ def build_run(spec: RunSpec) -> BuiltRun:
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
     name, trajectory = _trajectory(spec, robot)
+    if hasattr(trajectory, "fit_summary"):
+        log.info("trajectory %s: %s", name, trajectory.fit_summary)
     peak = check_feasibility(robot, trajectory, spec.duration)
     regressor, gains, theta = _model(spec, robot, trajectory, peak)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
@@ -158,21 +169,51 @@ def _is_two_link(robot: Robot) -> bool:
     return robot.name == TWO_LINK and robot.source == "bundled"
 
 
-def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:
-    """The trajectory's resolved name and the trajectory (T1 on the two-link arm, else home)."""
+def is_trajectory_file(name: str | None) -> bool:
+    """True when a `RunSpec.trajectory` names a trajectory file rather than a trajectory."""
+    return name is not None and (Path(name).suffix.lower() in (".csv", ".toml")
+                                 or "/" in name or "\\" in name)
+
+
+def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, DesiredTrajectory]:
+    """The trajectory's resolved name and the trajectory (T1 on the two-link arm, else home;
+    a user's file or waypoints fitted and checked against the position and velocity limits)."""
+    from ..trajectory_file import (check_limits, fit_spline, load_trajectory_file,
+                                   waypoint_samples)
+
     two_link = _is_two_link(robot)
     name = spec.trajectory or ("T1" if two_link else HOME_TRAJECTORY_NAME)
-    if name == HOME_TRAJECTORY_NAME:
+    if spec.waypoints is not None and spec.trajectory is not None:
+        raise ConfigError(f"give a trajectory ({spec.trajectory!r}) or waypoints, not both")
+    if spec.smoothing is not None and spec.waypoints is None \
+            and not is_trajectory_file(spec.trajectory):
+        raise ConfigError(f"smoothing applies to a trajectory file or waypoints only (got "
+                          f"trajectory {name!r})")
+    if spec.waypoints is not None:
+        name = "waypoints"
+        t, q = waypoint_samples(list(spec.waypoints), robot.nv, "trajectory")
+        trajectory = fit_spline(t, q, robot.joint_names, spec.smoothing or 0.0)
+    elif is_trajectory_file(spec.trajectory):
+        trajectory = load_trajectory_file(spec.trajectory, robot.joint_names,
+                                          smoothing=spec.smoothing)
+    elif name == HOME_TRAJECTORY_NAME:
         lower, upper = robot.position_limits
         trajectory = home_trajectory(robot.home_posture(), lower, upper,
                                      amplitude=DEFAULT_AMPLITUDE if spec.amplitude is None
-                                     else spec.amplitude)
+                                     else spec.amplitude, joint_names=robot.joint_names,
+                                     requested=spec.amplitude is not None
+                                     or spec.home is not None)
     elif name in PAPER_TRAJECTORIES and two_link:
         trajectory = paper_trajectory(name)
     else:
         valid = sorted(PAPER_TRAJECTORIES) + [HOME_TRAJECTORY_NAME] if two_link \
             else [HOME_TRAJECTORY_NAME]
-        raise ConfigError(f"trajectory {name!r} is not available on {robot.name}; valid: {valid}")
+        raise ConfigError(f"trajectory {name!r} is not available on {robot.name}; valid: "
+                          f"{valid} or a trajectory file (.csv, .toml)", value=name,
+                          valid=valid)
+    if hasattr(trajectory, "fit_summary"):
+        check_limits(trajectory, *robot.position_limits, robot.model.velocityLimit,
+                     spec.duration)
     for field_name in ("amplitude", "home"):
         if getattr(spec, field_name) is not None and name != HOME_TRAJECTORY_NAME:
             raise ConfigError(f"{field_name} applies to the 'home' trajectory only "
@@ -298,7 +339,8 @@ def run(spec: RunSpec) -> SimResult:
 def simulate_built(built: BuiltRun) -> SimResult:
     """Simulate a run made by `build_run` (on its plant: the Pinocchio or the MuJoCo engine)."""
     config = {"run_spec": built.spec.to_dict(),
-              "peak_required_torque_Nm": built.peak_required_torque.tolist()}
+              "peak_required_torque_Nm": built.peak_required_torque.tolist(),
+              "trajectory": built.trajectory.to_dict()}
     if built.spec.plant.engine == "mujoco":
         from ..simulation.loop_mujoco import simulate_mujoco
         return simulate_mujoco(built.plant, built.controller, built.options, config=config)
