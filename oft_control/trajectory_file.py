@@ -395,16 +395,17 @@ def load_trajectory_table(table: dict, joint_names, base: Path | None = None,
     if base is not None and not path.is_absolute():
         path = base / path
     return load_csv(path, joint_names, CSV_SMOOTHING if smoothing is None else float(smoothing),
-                    sources)
+                    sources, name)
 
 
 def load_csv(path, joint_names, smoothing: float = CSV_SMOOTHING,
-             sources: dict | None = None) -> SplineTrajectory:
-    """The fitted trajectory of a CSV file (see the module docstring)."""
+             sources: dict | None = None, name: str | None = None) -> SplineTrajectory:
+    """The fitted trajectory of a CSV file (see the module docstring), named `name` (default
+    the file's stem)."""
     path = Path(path)
     sources = {**(sources or {}), str(path): file_digest(path)}
     t, q = read_csv(path, joint_names)
-    return fit_spline(t, q, joint_names, smoothing, path.stem, sources, str(path))
+    return fit_spline(t, q, joint_names, smoothing, name or path.stem, sources, str(path))
 
 
 def load_trajectory_file(path, joint_names, smoothing: float | None = None) -> SplineTrajectory:

@@ -13,7 +13,7 @@ PKG = ROOT / "oft_control"
 
 LAYERS = {
     "errors": 0, "_lazy": 0, "_version": 0,
-    "model": 1, "trajectory": 1,
+    "model": 1, "trajectory": 1, "trajectory_file": 1,
     "regressor": 2,
     "controllers": 3,
     "results": 4,

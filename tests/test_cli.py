@@ -34,6 +34,9 @@ def test_short_run_writes_results_and_summary(tmp_path, capsys):
     (["--q0-offset=nan,0"], "q0_offset = [nan, 0.0] must hold finite numbers"),
     (["--gain", "sigma=5,6"], "gain sigma = [5.0, 6.0] takes one value"),
     (["--home", "0.1,0.2"], "home applies to the 'home' trajectory only"),
+    (["--trajectory", "T9"], "trajectory 'T9' is not available on two_link; valid: ['T1', "
+                             "'T2', 'T3', 'home'] or a trajectory file (.csv, .toml)"),
+    (["--trajectory", "missing.csv"], "trajectory file 'missing.csv' cannot be read"),
 ])
 def test_refused_before_simulating(tmp_path, capsys, args, message):
     """Infeasible or malformed requests exit 2 with the numbers, and write nothing."""
@@ -44,7 +47,6 @@ def test_refused_before_simulating(tmp_path, capsys, args, message):
 
 @pytest.mark.parametrize("args, message", [
     (["--preset", "fast"], "invalid choice: 'fast'"),
-    (["--trajectory", "T9"], "invalid choice: 'T9'"),
     (["--dt", "0"], "--dt: 0 must be a finite number > 0"),
     (["--duration", "-1"], "--duration: -1 must be a finite number > 0"),
     (["--torque-limit", "a,b"], "not a comma-separated list"),

@@ -65,8 +65,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
                                        q0_offset=sim.q0_offset, duration=sim.duration,
                                        dt=sim.dt, torque_limit=rob.torque_limit)
-    if spec.trajectory.name is not None:
-        spec_kwargs["trajectory"] = spec.trajectory.name
+    spec_kwargs.update(spec.trajectory.run_spec_values())
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:

@@ -2,7 +2,8 @@
 
 A run's digest (`experiments.spec.RunConfig.digest`) covers these, so editing a link mass in
 the URDF, a mesh, or upgrading oft_control makes earlier results stale instead of current.
-The trajectory is named in the document and defined by the package's code (its version).
+The trajectory is named in the document and defined by the package's code (its version),
+or read from a file whose digest the run's inputs hold too (``trajectory_files``).
 
 `[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path; a relative path in an
 experiment file means a path relative to that file's folder (`resolve_robot_name`).

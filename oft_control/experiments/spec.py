@@ -5,7 +5,8 @@ perturbation, and optionally a sweep grid and/or a Monte Carlo count::
 
     [experiment]                     name, description, seed, output, workers
     [robot]                          name, torque_limit
-    [trajectory]                     name
+    [trajectory]                     name | file (.csv/.toml) | [[trajectory.waypoints]] t, q;
+                                     smoothing; home, amplitude (of the home trajectory)
     [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
     [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
     [perturbation]                   payload_mass_kg, payload_com_m, parameter_error_pct
@@ -50,6 +51,7 @@ from ..controllers import CONTROLLER_CLASSES
 from ..controllers.preset_files import read_toml
 from ..errors import ConfigError
 from .inputs import preset_file_digest, resolve_robot_name, run_inputs
+from ..trajectory_file import trajectory_file_digests
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -90,9 +92,30 @@ class RobotSection:
 
 @dataclass(frozen=True)
 class TrajectorySection:
-    """``[trajectory]``: the desired trajectory's name (None: the robot's default)."""
+    """``[trajectory]``: the desired trajectory: a name (None: the robot's default), a file
+    (``.csv`` of t, q_<joint>… or ``.toml`` waypoints; relative to the experiment file) or
+    waypoints ``[[trajectory.waypoints]] t = … (s), q = […] (rad)``; smoothing: knot spacing
+    of the fit, s (0 interpolates; docs/trajectories.md); home (rad per joint) and amplitude
+    (rad) of the ``home`` trajectory."""
 
     name: str | None = _f("str")
+    file: str | None = _f("str")
+    waypoints: tuple | None = _f("tables")
+    smoothing: float | None = _f("float")
+    home: tuple[float, ...] | None = _f("floats")
+    amplitude: float | None = _f("float")
+
+    def run_spec_values(self) -> dict:
+        """The `RunSpec` fields this section sets (trajectory, waypoints, smoothing, home,
+        amplitude); waypoints as ((t, (q_1, …)), …)."""
+        out = {k: getattr(self, k) for k in ("smoothing", "home", "amplitude")
+               if getattr(self, k) is not None}
+        if self.name is not None or self.file is not None:
+            out["trajectory"] = self.file if self.file is not None else self.name
+        if self.waypoints is not None:
+            out["waypoints"] = tuple((float(w["t"]), tuple(float(x) for x in w["q"]))
+                                     for w in self.waypoints)
+        return out
 
 
 @dataclass(frozen=True)
@@ -240,7 +263,7 @@ _OFT_NAMES = ("adaptive_oft", "oft_fixed_model")
 
 _KIND_TEXT = {"str": "a string", "int": "a whole number", "float": "a number",
               "floats": "a list of numbers", "number_or_floats": "a number or a list of numbers",
-              "table": "a table"}
+              "table": "a table", "tables": "a list of tables"}
 
 
 def _is_number(x) -> bool:
@@ -277,6 +300,11 @@ def _convert(value, kind: str, where: str):
         if not isinstance(value, dict):
             raise bad()
         return dict(value)
+    if kind == "tables":
+        if not isinstance(value, list) or not value or not all(isinstance(v, dict)
+                                                               for v in value):
+            raise bad()
+        return tuple(dict(v) for v in value)
     raise AssertionError(kind)
 
 
@@ -413,6 +441,7 @@ def _check_sections(spec: ExperimentSpec) -> None:
     if not 0 <= p.parameter_error_pct < 100:
         raise ConfigError(f"{src}: perturbation.parameter_error_pct = {p.parameter_error_pct}: "
                           f"expected a percentage in [0, 100)")
+    _check_trajectory(spec.trajectory, f"{src}: trajectory")
     for i, c in enumerate(spec.controllers):
         if c.model_scale is not None and c.model_scale < 0:
             raise ConfigError(f"{src}: controllers[{i}].model_scale = {c.model_scale}: "
@@ -439,12 +468,39 @@ def _check_sections(spec: ExperimentSpec) -> None:
             raise exc.located(f"{src}: simulation") from None
 
 
+def _check_trajectory(section: TrajectorySection, where: str) -> None:
+    """One of name, file and waypoints; waypoints shaped {t = number, q = [numbers]};
+    smoothing ≥ 0; home and amplitude only with the home trajectory."""
+    given = [k for k in ("name", "file", "waypoints") if getattr(section, k) is not None]
+    if len(given) > 1:
+        raise ConfigError(f"{where}: give one of name, file and waypoints; got {given}")
+    for i, w in enumerate(section.waypoints or ()):
+        t, q = w.get("t"), w.get("q")
+        if set(w) != {"t", "q"} or not _is_number(t) or not math.isfinite(t) \
+                or not isinstance(q, list) or not q \
+                or not all(_is_number(x) and math.isfinite(x) for x in q):
+            raise ConfigError(f"{where}.waypoints[{i}] = {w!r}: expected t = a number (s) and "
+                              f"q = a list of numbers (rad, one per joint)")
+    if section.smoothing is not None and section.smoothing < 0:
+        raise ConfigError(f"{where}.smoothing = {section.smoothing}: expected a knot spacing "
+                          f"≥ 0 s (0 interpolates every sample)")
+    if section.smoothing is not None and not (section.file or section.waypoints):
+        raise ConfigError(f"{where}.smoothing: applies to a file or waypoints only")
+    if section.amplitude is not None and section.amplitude <= 0:
+        raise ConfigError(f"{where}.amplitude = {section.amplitude}: expected a number > 0 (rad)")
+    for key in ("home", "amplitude"):
+        if getattr(section, key) is not None and (section.file or section.waypoints
+                                                  or section.name not in (None, "home")):
+            raise ConfigError(f"{where}.{key}: applies to the 'home' trajectory only")
+
+
 def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check an experiment file (TOML)."""
     path = Path(path)
     data = read_toml(path, "experiment file")
     _resolve_robot_paths(data, path.parent)
     _resolve_preset_paths(data, path.parent)
+    _resolve_trajectory_paths(data, path.parent)
     return parse_experiment(data, str(path))
 
 
@@ -455,6 +511,21 @@ def _resolve_preset_paths(data: dict, base: Path) -> None:
         if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
             path = Path(table["preset_file"]).expanduser()
             table["preset_file"] = str(path if path.is_absolute() else (base / path).resolve())
+
+
+def _resolve_trajectory_paths(data: dict, base: Path) -> None:
+    """Make a relative ``[trajectory] file`` (and its sweep values) relative to `base`."""
+    def resolved(value):
+        if not isinstance(value, str):
+            return value
+        path = Path(value).expanduser()
+        return str(path if path.is_absolute() else (base / path).resolve())
+    table = data.get("trajectory")
+    if isinstance(table, dict) and "file" in table:
+        table["file"] = resolved(table["file"])
+    sweep = data.get("sweep")
+    if isinstance(sweep, dict) and isinstance(sweep.get("trajectory.file"), list):
+        sweep["trajectory.file"] = [resolved(v) for v in sweep["trajectory.file"]]
 
 
 def _resolve_robot_paths(data: dict, base: Path) -> None:
@@ -583,6 +654,9 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         presets = {c.preset_file: preset_file_digest(c.preset_file)
                    for c in point_spec.controllers if c.preset_file is not None}
         point_inputs = {**inputs[name], "preset_files": presets} if presets else inputs[name]
+        if point_spec.trajectory.file is not None:     # the samples decide the run too
+            point_inputs = {**point_inputs, "trajectory_files":
+                            trajectory_file_digests(point_spec.trajectory.file)}
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):
