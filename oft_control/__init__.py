@@ -14,6 +14,8 @@ _EXPORTS = {
     "Robot": "model.robot", "load_robot": "model.catalog", "available_robots": "model.catalog",
     "MultiSineTrajectory": "trajectory", "TrajectorySample": "trajectory",
     "home_trajectory": "trajectory", "paper_trajectory": "trajectory",
+    "SplineTrajectory": "trajectory_file", "load_trajectory_file": "trajectory_file",
+    "fit_spline": "trajectory_file",
     "JointFriction": "model.friction", "PlantSpec": "model.plant_spec",
     # regressor
     "Regressor": "regressor.base", "TwoLinkRegressor": "regressor.two_link",
