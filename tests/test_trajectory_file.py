@@ -189,3 +189,16 @@ def test_a_users_amplitude_is_never_shrunk_silently(caplog):
     with caplog.at_level(logging.INFO, logger="oft_control.trajectory"):
         home_trajectory([0.0], [-0.1], [0.1], joint_names=["wrist"], requested=False)
     assert [r.levelno for r in caplog.records] == [logging.INFO]
+
+
+def test_an_edited_trajectory_file_is_another_tuning_task(tmp_path):
+    """oft tune resumes a study only for the same task: the file's digest is in its fingerprint."""
+    from oft_control.tuning.study import TuneRequest
+
+    path = tmp_path / "task.csv"
+    path.write_text("t,q_joint1,q_joint2\n0,1.0,0.5\n1,1.1,0.5\n")
+    request = TuneRequest(RunSpec(trajectory=str(path)), trials=1, study_dir=tmp_path / "s")
+    before = request.fingerprint()
+    assert before["task"]["trajectory_files"] == trajectory_file_digests(path)
+    path.write_text("t,q_joint1,q_joint2\n0,1.0,0.5\n1,1.2,0.5\n")
+    assert request.fingerprint() != before

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..experiments.run_spec import RunSpec, build_run
+from ..experiments.run_spec import RunSpec, build_run, is_trajectory_file
+from ..trajectory_file import trajectory_file_digests
 from .monte_carlo import monte_carlo_members
 from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score
 from .space import GainContext, SearchSpace
@@ -75,7 +76,10 @@ class TuneRequest:
         spec = self.spec.to_dict()
         keep = ("robot", "trajectory", "duration", "dt", "torque_limit", "theta0_scale",
                 "sensor", "adapt_friction", "home", "amplitude")
-        return {"task": {k: spec[k] for k in keep}, "monte_carlo": self.monte_carlo,
+        task = {k: spec[k] for k in keep}
+        if is_trajectory_file(self.spec.trajectory):     # an edited file is another task
+            task["trajectory_files"] = trajectory_file_digests(self.spec.trajectory)
+        return {"task": task, "monte_carlo": self.monte_carlo,
                 "seed": self.seed, "batch": self.batch, "torque_headroom": self.torque_headroom,
                 "error_margin": self.error_margin,
                 "overrides": {k: list(v) for k, v in sorted(self.overrides.items())},
