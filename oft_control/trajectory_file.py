@@ -166,6 +166,18 @@ class SplineTrajectory:
         self.__post_init__()
 
 
+def trajectory_from_dict(d: dict):
+    """The trajectory a result's ``config["trajectory"]`` (a `to_dict`) describes."""
+    from .trajectory import MultiSineTrajectory
+
+    kinds = {"spline": SplineTrajectory, "multisine": MultiSineTrajectory}
+    if not isinstance(d, dict) or d.get("type") not in kinds:
+        kind = d.get("type") if isinstance(d, dict) else d
+        raise ConfigError(f"not a trajectory description: type {kind!r}; "
+                          f"valid: {sorted(kinds)}")
+    return kinds[d["type"]].from_dict(d)
+
+
 # --- fitting ----------------------------------------------------------------------------------
 
 def _check_samples(t: np.ndarray, q: np.ndarray, joint_names, where: str) -> None:

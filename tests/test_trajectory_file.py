@@ -12,7 +12,7 @@ from oft_control.errors import ConfigError, InfeasibleTrajectoryError
 from oft_control.experiments.run_spec import RunSpec, build_run, run
 from oft_control.trajectory import home_trajectory
 from oft_control.trajectory_file import (fit_spline, load_trajectory_file,
-                                         trajectory_file_digests)
+                                         trajectory_file_digests, trajectory_from_dict)
 
 JOINTS = ("joint1", "joint2")
 T_END = 4.0
@@ -87,12 +87,16 @@ def test_waypoints_are_interpolated_and_the_ends_are_at_rest_and_held():
 
 
 def test_pickle_and_dict_round_trips_evaluate_identically():
-    """Worker processes get the same trajectory: pickle and to_dict/from_dict reproduce q⃛."""
+    """Worker processes get the same trajectory: pickle and to_dict/from_dict reproduce q⃛;
+    a result's config["trajectory"] of a multi-sine comes back as a multi-sine."""
     traj = fit_spline([0.0, 1.0, 2.0], [[0, 0], [0.3, 0.1], [0.0, 0.2]], JOINTS)
     tt = np.linspace(0, 2, 9)
-    for copy in (pickle.loads(pickle.dumps(traj)), type(traj).from_dict(traj.to_dict())):
+    for copy in (pickle.loads(pickle.dumps(traj)), trajectory_from_dict(traj.to_dict())):
         np.testing.assert_array_equal(copy.evaluate(tt).qddd, traj.evaluate(tt).qddd)
     assert copy.to_dict() == traj.to_dict()
+    home = home_trajectory([0.0], [-1.0], [1.0])
+    back = trajectory_from_dict(home.to_dict())
+    assert type(back) is type(home) and back.to_dict() == home.to_dict()
 
 
 def test_a_noisy_recording_does_not_saturate_the_law(tmp_path):
