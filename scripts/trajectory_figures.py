@@ -109,7 +109,7 @@ def ur5_figure(out: Path) -> None:
     traj = SplineTrajectory.from_dict(result.config["trajectory"])
     tt = np.linspace(0.0, 12.0, 6001)
     s = traj.evaluate(tt)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8.6), sharex=True)
     for j, name in enumerate(traj.joint_names):
         line, = axes[0].plot(tt, s.q[:, j], lw=1.2, label=name)
         axes[0].plot(samples[::5, 0], samples[::5, j + 1], ".", ms=3, color=line.get_color())
@@ -117,7 +117,8 @@ def ur5_figure(out: Path) -> None:
     axes[0].set(ylabel="q_d (rad)", title=f"ur5_pick.csv: samples (dots, every 5th) and the "
                                           f"fit (max deviation "
                                           f"{traj.fit['max_deviation_rad']:.1e} rad)")
-    axes[0].legend(fontsize=7, ncol=3)
+    axes[0].legend(fontsize=7, ncol=6, loc="upper center", bbox_to_anchor=(0.5, -0.04),
+                   frameon=False)
     axes[1].set(ylabel="d³q_d/dt³ (rad/s³)", title="fitted jerk (continuous; the planner's "
                                               "quintic segments have steps)")
     error = np.abs(result.q - result.q_desired).max(axis=1)

@@ -206,3 +206,21 @@ def test_an_edited_trajectory_file_is_another_tuning_task(tmp_path):
     assert before["task"]["trajectory_files"] == trajectory_file_digests(path)
     path.write_text("t,q_joint1,q_joint2\n0,1.0,0.5\n1,1.2,0.5\n")
     assert request.fingerprint() != before
+
+
+def test_oft_run_says_what_was_fitted_and_names_the_folder_after_the_file(tmp_path, capsys,
+                                                                           monkeypatch):
+    """`oft run --trajectory FILE --smoothing 0`: the summary's "trajectory fit" row says
+    interpolating, 3 samples; the default results folder is named after the file."""
+    from oft_control.cli import main
+
+    path = tmp_path / "wave.csv"
+    path.write_text("t,q_joint2,q_joint1\n0,0.5236,1.0472\n0.6,0.45,1.15\n1.2,0.5236,1.0472\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--trajectory", str(path), "--smoothing", "0", "--duration", "1.5",
+                 "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert "trajectory fit            degree-7 B-spline, interpolating, 3 knots, 3 samples " \
+           "over 1.2 s, at rest at both ends" in out
+    assert [p.name.startswith("two_link-recommended-wave-")
+            for p in (tmp_path / "results").iterdir()] == [True]

@@ -55,6 +55,9 @@ def add_parser(sub) -> None:
                    help="desired trajectory: T1–T3 (two-link arm), home (two sines per joint "
                         "around the home posture; default T1 on two_link, home otherwise), or "
                         "a .csv (t, q_<joint>…) or .toml (waypoints) file: docs/trajectories.md")
+    p.add_argument("--smoothing", type=non_negative_float, default=None, metavar="S",
+                   help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 "
+                        "for a CSV; 0 interpolates every sample)")
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
     p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
@@ -92,6 +95,7 @@ def cmd_run(args) -> int:
 
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
                    controller=args.controller, theta0_scale=args.theta0_scale,
+                   smoothing=args.smoothing,
                    q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
                    torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
                    gains=dict(args.gain) or None,

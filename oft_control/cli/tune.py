@@ -31,6 +31,9 @@ def add_parser(sub) -> None:
     p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
                    help="desired trajectory: T1–T3, home, or a .csv/.toml trajectory file "
                         "(docs/trajectories.md; default T1 on two_link, home otherwise)")
+    p.add_argument("--smoothing", type=non_negative_float, default=None, metavar="S",
+                   help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 "
+                        "for a CSV; 0 interpolates every sample)")
     p.add_argument("--duration", type=positive_float, default=6.0, metavar="S",
                    help="simulated time of each run, s (default 6; settling needs the final "
                         "2 s below 1e-3 rad)")
@@ -96,6 +99,7 @@ def _tune(args) -> int:
     out = check_out_path(args.out) if args.verify is None else args.out
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
                    duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
+                   smoothing=args.smoothing,
                    sensor=sensor_from_args(args), adapt_friction=args.adapt_friction)
     request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,
                           monte_carlo=args.monte_carlo, workers=args.workers, seed=args.seed,

@@ -79,6 +79,7 @@ class TuneRequest:
         task = {k: spec[k] for k in keep}
         if is_trajectory_file(self.spec.trajectory):     # an edited file is another task
             task["trajectory_files"] = trajectory_file_digests(self.spec.trajectory)
+            task["smoothing"] = self.spec.smoothing
         return {"task": task, "monte_carlo": self.monte_carlo,
                 "seed": self.seed, "batch": self.batch, "torque_headroom": self.torque_headroom,
                 "error_margin": self.error_margin,
