@@ -472,6 +472,10 @@ def _check_trajectory(section: TrajectorySection, where: str) -> None:
     """One of name, file and waypoints; waypoints shaped {t = number, q = [numbers]};
     smoothing ≥ 0; home and amplitude only with the home trajectory."""
     given = [k for k in ("name", "file", "waypoints") if getattr(section, k) is not None]
+    name = section.name or ""
+    if name.lower().endswith((".csv", ".toml")) or "/" in name or "\\" in name:
+        raise ConfigError(f"{where}.name = {name!r}: a trajectory file is given as file = "
+                          f"{name!r} (relative to the experiment file)")
     if len(given) > 1:
         raise ConfigError(f"{where}: give one of name, file and waypoints; got {given}")
     for i, w in enumerate(section.waypoints or ()):

@@ -75,6 +75,7 @@ def test_inline_waypoints_and_the_home_keys(tmp_path):
     ('name = "T1"\nsmoothing = 0.1', "trajectory.smoothing: applies to a file or waypoints"),
     ("waypoints = [{t = 0.0}]", r"waypoints\[0\] = \{'t': 0.0\}: expected t = a number"),
     ('file = "missing.csv"', "missing.csv' cannot be read"),
+    ('name = "rec.csv"', r"trajectory.name = 'rec.csv': a trajectory file is given as file ="),
 ])
 def test_bad_trajectory_tables_name_the_key(tmp_path, trajectory, message):
     with pytest.raises(ConfigError, match=message):
