@@ -322,7 +322,7 @@ def read_csv(path: Path, joint_names) -> tuple[np.ndarray, np.ndarray]:
 
     where = str(path)
     try:
-        with open(path, newline="") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:   # a spreadsheet's BOM too
             rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"trajectory file {where!r} cannot be read: "
