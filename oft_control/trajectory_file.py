@@ -15,7 +15,8 @@ holds its final posture (at rest, so the extension is as smooth as the spline). 
 (docs/trajectories.md):
 
 * CSV: a header row with ``t`` (s) and one ``q_<joint>`` column (rad) per controlled joint,
-  named as in the URDF, in any order; other columns are ignored with a warning.
+  named as in the URDF, in any order; other columns are ignored with a warning; lines that
+  start with ``#`` are comments.
 * TOML: a ``[trajectory]`` table with ``[[trajectory.waypoints]]`` entries ``t = …`` (s) and
   ``q = […]`` (rad, joint order) or ``file = "…csv"`` (relative to the TOML file), and
   optionally ``smoothing`` (s).
@@ -323,7 +324,8 @@ def read_csv(path: Path, joint_names) -> tuple[np.ndarray, np.ndarray]:
     where = str(path)
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:   # a spreadsheet's BOM too
-            rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+            rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)
+                    and not r[0].lstrip().startswith("#")]
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"trajectory file {where!r} cannot be read: "
                           f"{getattr(exc, 'strerror', None) or exc}") from None

@@ -141,8 +141,9 @@ def test_bad_csv_files_are_refused_naming_joint_and_time(tmp_path, rows, message
 
 
 def test_extra_columns_are_ignored_with_a_warning(tmp_path, caplog):
+    """Columns other than t and q_<joint> are named in a warning; # comments, blank lines skipped."""
     path = tmp_path / "log.csv"
-    path.write_text("t,q_joint1,tau_joint1,q_joint2\n0,0,5,0\n1,0.1,5,0\n")
+    path.write_text("# recorded 2026-12-16\nt,q_joint1,tau_joint1,q_joint2\n0,0,5,0\n\n1,0.1,5,0\n")
     with caplog.at_level(logging.WARNING):
         traj = load_trajectory_file(path, JOINTS, smoothing=0.0)
     assert "ignoring the columns tau_joint1" in caplog.text
