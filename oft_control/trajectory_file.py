@@ -108,6 +108,12 @@ class SplineTrajectory:
 
         object.__setattr__(self, "knots", np.asarray(self.knots, dtype=float))
         object.__setattr__(self, "coefficients", np.asarray(self.coefficients, dtype=float))
+        k, c = self.degree, self.coefficients
+        if self.knots.ndim != 1 or c.ndim != 2 or c.shape[0] != self.knots.size - k - 1 \
+                or self.knots[0] != 0.0 or np.any(np.diff(self.knots) < 0):
+            raise ConfigError(f"trajectory {self.name!r}: expected knots from t = 0 on, "
+                              f"non-decreasing, and coefficients of shape (knots − degree − 1, "
+                              f"n); got {self.knots.shape} and {c.shape}")
         spline = BSpline(self.knots, self.coefficients, self.degree, extrapolate=False)
         object.__setattr__(self, "_splines",
                            tuple(spline.derivative(k) if k else spline for k in range(4)))
