@@ -70,9 +70,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
                                        package_dirs=rob.package_dirs,
                                        lock_joints=rob.lock_joints,
                                        sensor=sensor_model(spec.sensor, 0))   # seed: per run
-
-    if spec.trajectory.name is not None:
-        spec_kwargs["trajectory"] = spec.trajectory.name
+    spec_kwargs.update(spec.trajectory.run_spec_values())
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
