@@ -35,17 +35,17 @@ def add_parser(sub) -> None:
     p.add_argument("--quick", action="store_true",
                    help="small settings: 1 rep, batch of 100 × 5 s, solve_ivp over 5 s")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
-                   help="also write every figure as JSON")
+                   help="also write every figure as JSON (a new file, or one oft bench wrote and nobody "
+                        "edited; anything else is refused)")
     p.set_defaults(func=cmd_bench)
 
 
 def cmd_bench(args) -> int:
     """Run ``oft bench``."""
-    from ..bench import ROBOTS, run_bench, save_json
+    from ..bench import ROBOTS, check_json_target, run_bench, save_json
     from ..errors import ConfigError
-    if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
-        raise ConfigError(f"--json {str(args.json)!r}: expected a file name in an existing "
-                          f"folder")
+    if args.json is not None:          # refused before minutes of timing, not after
+        check_json_target(args.json)
     robots = [r for r in args.robots.split(",") if r]
     unknown = sorted(set(robots) - set(ROBOTS))
     if unknown:

@@ -67,27 +67,33 @@ def scene_html(result: SimResult, robot: Robot | str | Path | None = None,
 
 
 HTML_MARKER = '<meta name="generator" content="oft_control animation">'
-"""In the head of every HTML file `export_html` writes: only such files are overwritten."""
-_LEGACY_HTML_TITLE = "<title>oft_control animation</title>"
-"""Files written before `HTML_MARKER` existed carry this title in their first bytes."""
+"""In the head of every HTML file `export_html` writes, beside the page's own SHA-256
+(`results.stamp`): only such files, unedited, are overwritten."""
 
 
 def written_by_oft(path: Path) -> bool:
-    """True if `path` is an HTML file `export_html` wrote (its head holds our marker)."""
+    """True if `path` is an HTML file `export_html` wrote and nobody edited since (its bytes
+    match the SHA-256 stamped in its head)."""
+    from ...results.stamp import is_unedited
+
+    return is_unedited(path)
+
+
+def _carries_marker(path: Path) -> bool:
     try:
         with open(path, "rb") as fh:
             head = fh.read(1024).decode("utf-8", "replace")
     except OSError:
         return False
-    return head.startswith("<!DOCTYPE html>") and (HTML_MARKER in head
-                                                   or _LEGACY_HTML_TITLE in head)
+    return head.startswith("<!DOCTYPE html>") and ("oft_control animation" in head)
 
 
 def check_html_target(path: Path) -> Path:
     """`path` if an HTML animation may be written there, else `ConfigError`.
 
-    Allowed: a new file in a writable folder, or an HTML file oft_control wrote earlier
-    (`written_by_oft`). Refused: a folder, any other existing file, an over-long name.
+    Allowed: a new file in a writable folder, or an HTML file oft_control wrote earlier and
+    nobody edited (`written_by_oft`). Refused: a folder, any other existing file (an edited
+    oft page and a page of an oft_control without the digest included), an over-long name.
     """
     from ...results import atomic
 
@@ -99,9 +105,13 @@ def check_html_target(path: Path) -> Path:
             raise ConfigError(f"HTML output {str(path)!r} exists and is not an .html file; "
                               f"refusing to overwrite it (give a new file name like run.html)")
         if path.is_symlink() or not written_by_oft(path):
-            raise ConfigError(f"HTML output {str(path)!r} exists and was not written by "
-                              f"oft_control; refusing to overwrite it (give a new file name, "
-                              f"or move that file away)")
+            why = ("carries oft_control's generator tag but its bytes are not the ones "
+                   "oft_control wrote (edited, or written by a version without a digest)"
+                   if not path.is_symlink() and _carries_marker(path)
+                   else "was not written by oft_control")
+            raise ConfigError(f"HTML output {str(path)!r} exists and {why}; refusing to "
+                              f"overwrite it (give a new file name, or move that file away)",
+                              value=str(path))
     atomic.probe_writable(path.parent, ConfigError, needed_for=path)
     return path
 
@@ -124,7 +134,10 @@ def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None 
 
     path = check_html_target(path)
     html, summary = scene_html(result, robot, options)
-    atomic.write_file(path, html.encode("utf-8"), ConfigError)
+    check_html_target(path)          # again: the file may have appeared while the scene drew
+    from ...results.stamp import stamp
+
+    atomic.write_file(path, stamp(html.encode("utf-8")), ConfigError)
     log.info("wrote %s (%.0f kB, %d frames at %.1f frames/s)", path, path.stat().st_size / 1e3,
              summary.n_frames, summary.fps)
     return summary
