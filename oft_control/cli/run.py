@@ -76,6 +76,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="results folder (default: a fresh folder under results/)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier oft result in --out (without it, one is refused)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--html", type=Path, default=None, metavar="FILE",
                    help="also write the run's animation as one offline HTML file")
@@ -86,7 +88,8 @@ def add_parser(sub) -> None:
 def cmd_run(args) -> int:
     """Run ``oft run``."""
     from ..experiments.run_spec import RunSpec, build_run, fresh_result_dir, simulate_built
-    from ..results.storage import check_output_folder, claim_result_folder, save_result
+    from ..results.storage import (check_output_folder, claim_result_folder, folder_state,
+                                   save_result)
 
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
                    controller=args.controller, theta0_scale=args.theta0_scale,
@@ -99,7 +102,9 @@ def cmd_run(args) -> int:
     trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
-    check_output_folder(out)
+    # without --out the folder is claimed afresh before saving: nothing earlier is replaced
+    check_output_folder(out, overwrite=args.overwrite or args.out is None)
+    state = folder_state(out) if args.out is not None else False   # must hold until the save
     if args.html is not None:
         from ..viz.animation import check_html_target
         check_html_target(args.html)
@@ -128,7 +133,7 @@ def cmd_run(args) -> int:
         out = claim_result_folder(out)
     _stage(f"saving {out}{' and its figures' if figures else ''} …")
     mark = time.perf_counter()
-    save_result(result, out, figures=figures)
+    save_result(result, out, figures=figures, overwrite=args.overwrite, expected=state)
     times["saving"] = time.perf_counter() - mark - times.get("figures", 0.0)
     log.info("saving: %.2f s (result.npz, summary.json)", times["saving"])
     if "figures" in times:

@@ -265,7 +265,7 @@ def _run_locked(spec: ExperimentSpec, folder: Path, runs: list[RunConfig],
                 log.error("run %s failed: %s", run.run_id, outcome)
                 report.failed.append((run.run_id, str(outcome) or type(outcome).__name__))
             else:
-                save_result(outcome, run_folder(folder, run))
+                save_result(outcome, run_folder(folder, run), overwrite=True)
                 summaries[run.run_id] = finished_summary(folder, run)
                 report.executed += 1
             bar.step(run.run_id)

@@ -240,6 +240,29 @@ def _remove_folder(path: Path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
+@contextlib.contextmanager
+def locked_parent(target: Path):
+    """Hold an exclusive lock (``flock``) on `target`'s parent folder: writers that check a
+    target and then move their output onto it do both in one piece, one at a time (no file
+    is created for the lock). A no-op where folders cannot be locked (e.g. Windows)."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    try:
+        fd = os.open(Path(target).parent, os.O_RDONLY)
+    except OSError:
+        yield
+        return
+    try:
+        with contextlib.suppress(OSError):
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)                 # releases the lock
+
+
 def commit_folder(tmp: Path, target: Path) -> None:
     """Move the finished temporary folder `tmp` onto `target`.
 

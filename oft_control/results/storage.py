@@ -23,7 +23,8 @@ from .sim_result import _ARRAYS, SimResult
 RESULT_MARKER = "oft_control.result"
 """The ``format`` value in ``summary.json`` that identifies a results folder."""
 FORMAT_VERSION = 2
-"""2: ``manifest.json`` and ``result_npz_sha256``; version 1 folders still load."""
+"""2: ``manifest.json`` and ``result_npz_sha256``. Version 1 folders (no digests) cannot be
+verified: `load_result` refuses them; a re-run may replace them (`LEGACY_FILES`)."""
 MANIFEST = "manifest.json"
 """The list of files oft_control wrote into a results folder, with their SHA-256."""
 MANIFEST_MARKER = "oft_control.manifest"
@@ -101,13 +102,14 @@ def claim_result_folder(path: Path) -> Path:
     return atomic.create_unique_folder(path.parent, path.name)
 
 
-def check_output_folder(folder: Path) -> Path:
+def check_output_folder(folder: Path, overwrite: bool = False) -> Path:
     """The absolute `folder` if a result may be written there, else `ResultError`.
 
-    Allowed: a new folder (its nearest existing ancestor writable), an empty folder, or an
-    earlier result that holds nothing but the files its ``manifest.json`` lists (a version-1
-    result without manifest: nothing but `LEGACY_FILES`). First repairs what a killed
-    earlier save of `folder` left (`atomic.recover`).
+    Allowed: a new folder (its nearest existing ancestor writable), an empty folder, or, with
+    `overwrite`, an earlier result that holds nothing but the files its ``manifest.json``
+    lists (a version-1 result without manifest: nothing but `LEGACY_FILES`). Without
+    `overwrite` an earlier result is refused, naming it. First repairs what a killed earlier
+    save of `folder` left (`atomic.recover`).
     """
     folder = Path(os.path.abspath(folder))
     atomic.check_name(folder)
@@ -139,8 +141,52 @@ def check_output_folder(folder: Path) -> Path:
                               f"what oft_control did not write: {shown}; move those out or "
                               f"choose another output folder (a result is replaced only when "
                               f"it holds nothing else)")
+        if names and not overwrite:
+            raise ResultError(f"output {str(folder)!r} holds an earlier oft_control result "
+                              f"({describe_result(folder)}); pass --overwrite "
+                              f"(save_result(..., overwrite=True)) to replace it, or choose "
+                              f"another output folder", value=str(folder))
     atomic.probe_writable(folder.parent, needed_for=folder)
     return folder
+
+
+def describe_result(folder: Path) -> str:
+    """A short description of the result in `folder`: its robot, duration and files."""
+    parts = []
+    try:
+        summary = json.loads((Path(folder) / "summary.json").read_text())
+        spec = (summary.get("config") or {}).get("run_spec") or {}
+        robot = spec.get("robot") or (summary.get("config") or {}).get("robot", {}).get("name")
+        if robot:
+            parts.append(f"robot {robot}")
+        if isinstance(summary.get("duration_s"), (int, float)):
+            parts.append(f"{summary['duration_s']:g} s")
+    except (OSError, ValueError, AttributeError, TypeError):
+        pass
+    try:
+        files = sorted(p.name for p in Path(folder).iterdir())
+    except OSError:
+        files = []
+    figures = [f for f in files if f.endswith(".png")]
+    parts.append(f"{len(files)} files" + (f", {len(figures)} figures" if figures else ""))
+    return ", ".join(parts)
+
+
+def folder_state(folder: Path) -> tuple | None:
+    """What `folder` holds now, to tell whether anyone changed it: None when it is missing,
+    else its inode and (name, type, size, mtime ns) of every entry."""
+    folder = Path(folder)
+    try:
+        st = folder.lstat()
+        entries = []
+        for p in sorted(folder.iterdir()):
+            e = p.lstat()
+            entries.append((p.name, e.st_mode, e.st_size, e.st_mtime_ns, e.st_ino))
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ResultError(f"cannot read output {str(folder)!r}: {exc.strerror or exc}") from None
+    return (st.st_ino, st.st_mode, tuple(entries))
 
 
 def _put(path: Path, data: bytes) -> None:
@@ -152,17 +198,30 @@ def _put(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
-def save_result(result: SimResult, folder: Path, figures=None) -> Path:
+def save_result(result: SimResult, folder: Path, figures=None, overwrite: bool = False,
+                expected: tuple | None | bool = False) -> Path:
     """Write `result` to `folder` atomically and return the folder.
 
     Writes ``result.npz``, ``summary.json`` (JSON without NaN/Infinity: a non-finite number
     is written as null), the figures and ``manifest.json`` into a hidden temporary sibling,
     then renames it into place, so a crash never leaves a half-written folder that looks
-    complete. An existing `folder` is replaced only if `check_output_folder` allows it;
-    anything else, and any write error (disk full, …), raises `ResultError`.
-    `figures`, if given, is a callable ``figures(result, tmp_folder)`` that writes plots.
+    complete. An existing `folder` is replaced only if `check_output_folder` allows it (an
+    earlier result only with `overwrite`); anything else, and any write error (disk full, …),
+    raises `ResultError`. `figures`, if given, is a callable ``figures(result, tmp_folder)``
+    that writes plots.
+
+    The folder must still hold what it held when it was checked at the moment the new
+    result is moved in (checked under a lock of the parent folder, `atomic.locked_parent`):
+    a file someone put there meanwhile, or a result another process saved there, makes the
+    save fail with `ResultError`, keeping both and discarding this result. `expected` is a
+    `folder_state` taken earlier (e.g. before a long simulation) that the folder must still
+    match; False (default): the state when `save_result` starts.
     """
-    folder = check_output_folder(folder)
+    folder = Path(os.path.abspath(folder))
+    if expected is not False and folder_state(folder) != expected:
+        raise ResultError(_changed(folder, expected, folder_state(folder)), value=str(folder))
+    folder = check_output_folder(folder, overwrite)
+    state = folder_state(folder)
     tmp = atomic.new_partial_folder(folder)
     try:
         arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
@@ -189,7 +248,11 @@ def save_result(result: SimResult, folder: Path, figures=None) -> Path:
                 files[p.name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
         manifest = {"format": MANIFEST_MARKER, "files": dict(sorted(files.items()))}
         _put(tmp / MANIFEST, _json_bytes(manifest))
-        atomic.commit_folder(tmp, folder)
+        with atomic.locked_parent(folder):
+            now = folder_state(folder)
+            if now != state:
+                raise ResultError(_changed(folder, state, now), value=str(folder))
+            atomic.commit_folder(tmp, folder)
     except OSError as exc:
         atomic.discard(tmp)
         raise ResultError(f"cannot write the result folder {str(folder)!r}: "
@@ -198,6 +261,23 @@ def save_result(result: SimResult, folder: Path, figures=None) -> Path:
         atomic.discard(tmp)
         raise
     return folder
+
+
+def _changed(folder: Path, before: tuple | None, now: tuple | None) -> str:
+    """The message of a save refused because `folder` changed from `before` to `now`."""
+    if now is None:
+        what = "was removed"
+    elif before is None:
+        what = ("was created by another process" if not is_result_folder(folder)
+                else "now holds a result another process saved there")
+    else:
+        old = {e[0] for e in before[2]}
+        new = sorted({e[0] for e in now[2]} - old)
+        what = (f"now also holds {', '.join(new[:5])}" if new
+                else "was changed by another process (e.g. another oft run saved there)")
+    return (f"output {str(folder)!r} {what} while this run was being written; it was left as "
+            f"it is and this run's result was not saved (run again, or choose another "
+            f"output folder)")
 
 
 def _read_headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
@@ -299,6 +379,11 @@ def load_result(folder: Path) -> SimResult:
     summary = json.loads((folder / "summary.json").read_text())
     version = _summary_field(folder, summary, "format_version", lambda v: v in (1, 2),
                              "1 or 2 (this oft_control reads those)", 1)
+    if version == 1:
+        raise ResultError(f"{str(folder)!r} is a result of the legacy format 1 (oft_control "
+                          f"before 0.2: no digests), which cannot be verified and is never "
+                          f"read as a current result; re-run it (oft run --out FOLDER "
+                          f"--overwrite, or the experiment, replaces it)", value=str(folder))
     npz_path = folder / "result.npz"
     if not npz_path.is_file():
         raise ResultError(f"{npz_path} is missing")
@@ -337,6 +422,10 @@ def load_result(folder: Path) -> SimResult:
                        config=config, wall_time_s=float("nan") if wall is None else float(wall))
     _check_summary(folder, summary, result)
     listed = (read_manifest(folder) or {}).get("summary.json", {}).get("sha256")
+    if not isinstance(listed, str):
+        raise ResultError(f"{folder / MANIFEST} is missing, unreadable or does not list "
+                          f"summary.json with its SHA-256; a result is read only as "
+                          f"oft_control wrote it", value=str(folder))
     if listed is not None:
         from .provenance import file_sha256
         if file_sha256(folder / "summary.json") != listed:

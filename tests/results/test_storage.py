@@ -81,9 +81,10 @@ def test_crash_while_writing_leaves_nothing(tmp_path):
 
 
 def test_overwrite_rules(tmp_path):
-    """An earlier result is replaced; a folder with other files or a file is refused, untouched."""
+    """An earlier result is replaced with overwrite=True; a folder with other files or a file
+    is refused, untouched."""
     save_result(_result(lambda t: t), tmp_path / "run")
-    save_result(_result(lambda t: 2 * t), tmp_path / "run")
+    save_result(_result(lambda t: 2 * t), tmp_path / "run", overwrite=True)
     assert load_result(tmp_path / "run").q[-1, 0] == pytest.approx(-20.0)
     other = tmp_path / "mine"
     other.mkdir()
@@ -185,12 +186,12 @@ if mode == "die_between_renames":
         real(src, dst)
     atomic.os.rename = rename
     atomic.USE_EXCHANGE = False
-    save_result(r, sys.argv[2])
+    save_result(r, sys.argv[2], overwrite=True)
 elif mode == "die_after_exchange":
     def die(path):
         os._exit(9)              # killed after the swap, before the old result is deleted
     atomic._remove_folder = die
-    save_result(r, sys.argv[2])
+    save_result(r, sys.argv[2], overwrite=True)
 else:
     def hang(result, folder):
         (folder / "half.png").write_bytes(b"half")
@@ -262,7 +263,7 @@ def test_old_folder_of_an_earlier_version_is_restored(tmp_path):
     proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True)
     os.rename(target, tmp_path / f".run.old-{int(proc.stdout)}")
-    check_output_folder(target)
+    check_output_folder(target, overwrite=True)
     assert load_result(target).q[-1, 0] == pytest.approx(-10.0)
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
@@ -300,7 +301,7 @@ def test_disk_full_is_a_result_error_and_keeps_the_old_result(tmp_path, monkeypa
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     monkeypatch.setattr(atomic, "write_all", full)
     with pytest.raises(ResultError, match=r"run'.*No space left on device"):
-        save_result(_result(lambda t: 2 * t), target)
+        save_result(_result(lambda t: 2 * t), target, overwrite=True)
     assert _snapshot(target) == before
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
