@@ -17,10 +17,32 @@ def required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: flo
     return np.array([robot.inverse_dynamics(q, v, a) for q, v, a in zip(s.q, s.qd, s.qdd)])
 
 
+PEAK_CHUNK = 65_536
+"""Samples of the grid evaluated at a time by `peak_required_torque` (bounded memory)."""
+
+
+def peak_required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+                         dt: float = 1e-3) -> np.ndarray:
+    """sup_t |τ_d,i| on the grid of `required_torque`, N·m (n,), computed `PEAK_CHUNK`
+    samples at a time, so a long run needs no more memory than a short one (NaN when a
+    τ_d is not finite)."""
+    samples = int(round(duration / dt)) + 1
+    step = duration / (samples - 1) if samples > 1 else 0.0
+    peak = np.zeros(robot.nv)
+    for start in range(0, samples, PEAK_CHUNK):
+        t = np.arange(start, min(samples, start + PEAK_CHUNK)) * step   # = np.linspace's grid
+        if start + PEAK_CHUNK >= samples:
+            t[-1] = duration
+        s = trajectory.evaluate(t)
+        tau = np.array([robot.inverse_dynamics(q, v, a) for q, v, a in zip(s.q, s.qd, s.qdd)])
+        peak = np.maximum(peak, np.abs(tau).max(axis=0))       # NaN propagates
+    return peak
+
+
 def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
                       dt: float = 1e-3) -> np.ndarray:
     """Return sup_t |τ_d| (N·m) or raise `InfeasibleTrajectoryError` naming the joints over limit."""
-    peak = np.abs(required_torque(robot, trajectory, duration, dt)).max(axis=0)
+    peak = peak_required_torque(robot, trajectory, duration, dt)
     over = np.flatnonzero(~(peak < robot.effort_limit))   # NaN counts as over
     if over.size:
         names = robot.joint_names

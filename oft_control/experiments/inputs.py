@@ -1,8 +1,10 @@
 """What an experiment run depends on besides its document: the robot's files and the package.
 
-A run's digest (`experiments.spec.RunConfig.digest`) covers these, so editing a link mass in
-the URDF, a mesh, or upgrading oft_control makes earlier results stale instead of current.
-The trajectory is named in the document and defined by the package's code (its version).
+A run's digest (`experiments.spec.RunConfig.digest`) covers every file a run reads — the
+robot's URDF and meshes, the ``[plant] urdf`` and its meshes, the preset files — and the
+package version, so editing a link mass in any of them, a mesh, a preset, or upgrading
+oft_control makes earlier results stale instead of current. The trajectory is named in the
+document and defined by the package's code (its version): a run reads no trajectory file.
 
 `[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path; a relative path in an
 experiment file means a path relative to that file's folder (`resolve_robot_name`).
@@ -68,3 +70,17 @@ def preset_file_digest(path: str) -> str:
     except OSError as exc:
         raise ConfigError(f"preset_file = {path!r} cannot be read: {exc.strerror or exc}") \
             from None
+
+
+def plant_urdf_digest(path: str) -> str | None:
+    """The digest of a ``[plant] urdf`` and the meshes it reads (None when it is not a
+    regular file: building the run reports that), or ConfigError."""
+    from ..results.provenance import robot_files_digest
+
+    if not Path(path).is_file():
+        return None
+    try:
+        return robot_files_digest(Path(path), ())
+    except (OSError, ValueError, SyntaxError) as exc:
+        raise ConfigError(f"plant.urdf = {path!r} cannot be read to take its digest: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None

@@ -49,7 +49,7 @@ import numpy as np
 from ..controllers import CONTROLLER_CLASSES
 from ..controllers.preset_files import read_toml
 from ..errors import ConfigError
-from .inputs import preset_file_digest, resolve_robot_name, run_inputs
+from .inputs import plant_urdf_digest, preset_file_digest, resolve_robot_name, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -449,12 +449,25 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
 
 
 def _resolve_preset_paths(data: dict, base: Path) -> None:
-    """Make relative ``[[controllers]] preset_file`` paths relative to `base` (the file's
-    folder)."""
+    """Make relative ``preset_file`` paths relative to `base` (the file's folder): those of
+    ``[[controllers]]`` and those given as sweep values (``controllers.<label>.preset_file``),
+    one rule for both."""
+    def resolved(value):
+        if not isinstance(value, str):
+            return value
+        path = Path(value).expanduser()
+        return str(path if path.is_absolute() else (base / path).resolve())
+
     for table in data.get("controllers") or []:
         if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
-            path = Path(table["preset_file"]).expanduser()
-            table["preset_file"] = str(path if path.is_absolute() else (base / path).resolve())
+            table["preset_file"] = resolved(table["preset_file"])
+    sweep = data.get("sweep")
+    if isinstance(sweep, dict):
+        for key, values in sweep.items():
+            parts = str(key).split(".")
+            if len(parts) == 3 and parts[0] == "controllers" and parts[2] == "preset_file" \
+                    and isinstance(values, list):
+                sweep[key] = [resolved(v) for v in values]
 
 
 def _resolve_robot_paths(data: dict, base: Path) -> None:
@@ -583,6 +596,9 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         presets = {c.preset_file: preset_file_digest(c.preset_file)
                    for c in point_spec.controllers if c.preset_file is not None}
         point_inputs = {**inputs[name], "preset_files": presets} if presets else inputs[name]
+        plant_urdf = point_spec.plant.plant_spec(base=spec.source).urdf
+        if plant_urdf is not None:
+            point_inputs = {**point_inputs, "plant_urdf_digest": plant_urdf_digest(plant_urdf)}
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):

@@ -236,6 +236,7 @@ def _checked(plant: PinocchioPlant, controllers, options, threads, keep_log, wor
     for c in controllers:
         check_compatible(robot, c)
         check_step(c, opts[0])
+    plant.check_lag_step(opts[0].effective_dt)
     _check_shared_reference(controllers)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ConfigError(f"workers = {workers!r} must be a whole number ≥ 1")

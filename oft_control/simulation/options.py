@@ -60,6 +60,15 @@ class SimulationOptions:
             raise ConfigError(f"dt = {self.dt} s is longer than duration = {self.duration} s")
         if not isinstance(self.sensor, SensorModel):
             raise ConfigError(f"sensor = {self.sensor!r} must be a SensorModel")
+        if not self.sensor.is_continuous:
+            period = 1.0 / self.sensor.sample_rate_hz
+            if not period <= self.duration:
+                raise ConfigError(
+                    f"sample_rate_hz = {self.sensor.sample_rate_hz:g} Hz is a sample period of "
+                    f"{period:.3g} s, longer than the run ({self.duration:g} s): the controller "
+                    f"would never sample again; give at least {1 / self.duration:.3g} Hz",
+                    value=self.sensor.sample_rate_hz,
+                    valid=f">= {1 / self.duration:.3g}")
         h = self.effective_dt
         steps = self.duration / h
         if not steps <= MAX_STEPS:

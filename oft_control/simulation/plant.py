@@ -63,6 +63,24 @@ class PinocchioPlant:
         """τ_max per joint, N·m."""
         return self.robot.effort_limit
 
+    def check_lag_step(self, dt: float) -> None:
+        """Refuse an actuator lag shorter than the RK4 step `dt` (s): RK4 integrates
+        T_a τ̇_a = sat(τ_cmd) − τ_a stably and without overshoot only for dt/T_a up to ≈ 2.8,
+        and a lag shorter than a step is not resolved anyway. The rule: T_a ≥ dt on every
+        joint, or no lag at all (the applied torque is then sat(τ_cmd))."""
+        if not self.has_lag:
+            return
+        short = np.flatnonzero(self.actuator_time_constant < dt * (1 - 1e-9))
+        if short.size:
+            names = self.robot.joint_names
+            detail = ", ".join(f"{names[i]} {self.actuator_time_constant[i]:g} s" for i in short)
+            raise ConfigError(f"actuator lag T_a shorter than the RK4 step dt = {dt:g} s "
+                              f"({detail}): the lag cannot be integrated at that step; give "
+                              f"T_a ≥ {dt:g} s, a smaller dt, or no lag (then the applied "
+                              f"torque is sat(τ_cmd))",
+                              value=self.actuator_time_constant[short].tolist(),
+                              valid=f">= {dt:g}")
+
     def lag_rate(self, tau_saturated: np.ndarray, tau_applied: np.ndarray) -> np.ndarray:
         """τ̇_a = (sat(τ_cmd) − τ_a) / T_a, N·m/s."""
         return (tau_saturated - tau_applied) / self.actuator_time_constant

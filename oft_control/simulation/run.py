@@ -152,6 +152,7 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
     options = (options or SimulationOptions()).validated(robot.nv)
     check_compatible(robot, controller)
     check_step(controller, options)
+    plant.check_lag_step(options.effective_dt)
     options.check_memory(robot.nv, controller.state_size, _num_parameters(controller))
     plan = make_plan(robot, controller, options)
     q, v, z = initial_conditions(plan, [controller], [options])

@@ -88,7 +88,13 @@ class SensorModel:
         if self.sample_rate_hz is None:
             raise ConfigError("steps_per_sample needs sample_rate_hz (continuous-time sensor)")
         period = 1.0 / self.sample_rate_hz
-        m = max(1, int(np.ceil(period / dt * (1 - 1e-9))))
+        ratio = period / dt * (1 - 1e-9)
+        if not ratio < 1e15:           # a period of 1e15 steps or more (or inf): no run has it
+            raise ConfigError(f"sample_rate_hz = {self.sample_rate_hz:g} Hz is a sample period "
+                              f"of {period:.3g} s = {period / dt:.3g} steps of {dt:g} s; that "
+                              f"is longer than any run (raise the sample rate)",
+                              value=self.sample_rate_hz)
+        m = max(1, int(np.ceil(ratio)))
         return m, period / m
 
     def to_dict(self) -> dict:
