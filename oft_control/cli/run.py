@@ -200,7 +200,7 @@ def format_summary(m: dict, spec, out: Path, wall: float,
         ("plant", spec.plant.summary()),
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
         ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
-        ("settling time (1e-3 rad)", "not settled" if settle is None else f"{settle:.3f} s"),
+        ("settling time (1e-3 rad)", _settle_text(settle, m["duration_s"])),
         ("max error after 5 s", "n/a" if m["max_error_after_5s_rad"] is None
          else f"{m['max_error_after_5s_rad']:.3e} rad"),
         ("peak torque commanded", vec(m["peak_torque_cmd_Nm"]) + " N·m"),
@@ -215,6 +215,17 @@ def format_summary(m: dict, spec, out: Path, wall: float,
     ]
     width = max(display_width(k) for k, _ in rows)
     return "\n".join(k + " " * (width - display_width(k) + 2) + v for k, v in rows)
+
+
+def _settle_text(settle: float | None, duration: float) -> str:
+    """The settling time, s, or why there is none (a run shorter than the final window)."""
+    from ..results.metrics import FINAL_WINDOW_S
+
+    if settle is not None:
+        return f"{settle:.3f} s"
+    if duration < FINAL_WINDOW_S * (1 - 1e-9):
+        return f"n/a (the run is shorter than the {FINAL_WINDOW_S:g} s window)"
+    return "not settled"
 
 
 def _relative_error(estimate, truth) -> str:

@@ -28,7 +28,8 @@ Runs are deterministic, so an interrupted-and-resumed experiment equals an unint
 
 Parallelism: ``workers > 1`` uses local processes; ``scheduler="tcp://host:8786"`` submits
 the runs to an existing Dask ``distributed`` scheduler (results come back by value: the
-workers need oft_control installed, not a shared file system).
+workers need oft_control installed, not a shared file system), after `dask_client.connect`
+has checked it answers like one and has a worker (stated deadlines).
 """
 
 from __future__ import annotations
@@ -151,16 +152,9 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
                 yield run, exc
         return
     if scheduler is not None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise ConfigError("scheduler given but Dask 'distributed' is not installed: "
-                              "pip install 'oft_control[distributed]'") from None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r} (expected an "
-                              f"address like tcp://host:8786): {exc}") from None
+        from .dask_client import connect
+        client = connect(scheduler)      # deadlines: connection, handshake, first worker
+        from distributed import as_completed
         submit, completed, close = (lambda *a: client.submit(*a, pure=False), as_completed,
                                     client.close)
     else:
@@ -225,6 +219,9 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
         selected = runs
     folder = Path(output) if output is not None else default_output(spec)
     check_owner(folder, spec, force)       # before validating: refuse a wrong folder at once
+    if scheduler is not None:              # a silent or foreign service: before any file
+        from .dask_client import probe_scheduler
+        probe_scheduler(scheduler)
     todo = [r for r in selected if not is_finished(folder, r)]
     if progress is not False and len(todo) > VALIDATION_NOTICE_RUNS:
         print(f"experiment: checking {len(todo):,} runs before the first starts", file=sys.stderr,

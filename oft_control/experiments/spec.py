@@ -434,7 +434,7 @@ def _check_sections(spec: ExperimentSpec) -> None:
         try:
             options = SimulationOptions(duration=s.duration, dt=min(s.dt, s.duration),
                                         sensor=sensor_model(spec.sensor, 0))
-            options.check_memory(1, 1, 1)
+            options.validated(1).check_memory(1, 1, 1)   # steps, sample period, memory
         except ConfigError as exc:
             raise exc.located(f"{src}: simulation") from None
 

@@ -8,6 +8,7 @@ same code (`compute_metrics`), and `metrics_from_accumulators` turns either into
 * settling time: the last time max_i |q̃_i| ≥ `SETTLE_TOLERANCE_RAD`; a run counts as settled
   only if the error then stays below the tolerance for at least the final window before the
   end (otherwise None, "not settled"), so a settled run always has a final error below it;
+  a run shorter than the final window has no settling time (None, shown as n/a);
 * max error after `AFTER_S` s, RMS error over all samples and joints, peak |τ_cmd| and
   |τ_applied| per joint, and the fraction (and time) of samples with any |τ_cmd,i| > τ_i^max.
 """
@@ -66,10 +67,11 @@ def accumulate(acc: np.ndarray, k: int, q_err: np.ndarray, tau_cmd: np.ndarray,
 def settling_time(last_above_time: float | None, end_time: float, ok: bool) -> float | None:
     """The settling time (s) from the last time the error was above the tolerance, or None.
 
-    None when the run diverged or the error was not below the tolerance for at least the
-    final window before the end; 0.0 when it never was above.
+    None when the run diverged, is shorter than the final window (it cannot show the error
+    staying below the tolerance that long), or the error was not below the tolerance for at
+    least the final window before the end; 0.0 when it never was above.
     """
-    if not ok:
+    if not ok or end_time < FINAL_WINDOW_S * (1 - 1e-9):
         return None
     if last_above_time is None:
         return 0.0
