@@ -174,3 +174,138 @@ def test_refused_run_without_out_writes_no_folder(tmp_path, capsys, monkeypatch)
     code, _, err = _main(["run", "--trajectory", "T2"], capsys)
     assert code == 2 and "joint2 needs 29.4 N·m" in err
     assert not (tmp_path / "results").exists()
+
+
+# --- issue 17: replace only when asked, re-check at the swap, oft's own bytes ---------------
+
+def test_an_earlier_result_is_replaced_only_with_overwrite(tmp_path, capsys):
+    """`--out` onto an earlier result: exit 2 naming it (robot, files), the folder byte for
+    byte; with --overwrite the 0.2 s run replaces the 0.1 s one."""
+    out = tmp_path / "arm3"
+    assert _main(["run", "--duration", "0.1", "--no-plots", "--out", str(out)], capsys)[0] == 0
+    before = _snapshot(out)
+    code, _, err = _main(["run", "--duration", "0.2", "--no-plots", "--out", str(out)], capsys)
+    assert code == 2 and "holds an earlier oft_control result (robot two_link, 0.1 s" in err
+    assert "--overwrite" in err and err.count("\n") == 1 and _snapshot(out) == before
+    code, _, err = _main(["run", "--duration", "0.2", "--no-plots", "--out", str(out),
+                          "--overwrite"], capsys)
+    assert code == 0, err
+    from oft_control.results.storage import load_result
+    assert load_result(out).t[-1] == pytest.approx(0.2)
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_a_file_written_during_the_save_is_kept_and_the_save_refused(tmp_path):
+    """The user writes notes.txt into the result folder while the figures are drawn (the
+    window of item 2): the swap is refused, notes.txt and the earlier result stay byte for
+    byte, and no hidden folder is left."""
+    out = save_result(_result(load_robot("two_link")), tmp_path / "x")
+    old = _snapshot(out)
+
+    def figures(result, tmp):
+        (out / "notes.txt").write_bytes(b"seen on the rig\n")     # the user, meanwhile
+        (tmp / "fig.png").write_bytes(b"png")
+    with pytest.raises(ResultError, match=r"now also holds notes.txt while this run"):
+        save_result(_result(load_robot("two_link"), duration=0.5), out, figures=figures,
+                    overwrite=True)
+    assert _snapshot(out) == {**old, "notes.txt": b"seen on the rig\n"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]
+
+
+def test_of_four_saves_at_once_onto_one_folder_exactly_one_wins(tmp_path):
+    """Four writers (threads) all checked the missing folder and wait together right before
+    the swap: one result lands, three fail with "while this run was being written", the
+    folder holds the winner's bytes and nothing hidden remains (the parent lock serialises
+    check + swap)."""
+    import threading
+
+    out, robot = tmp_path / "same", load_robot("two_link")
+    barrier, outcomes = threading.Barrier(4), {}
+
+    def figures(result, tmp):
+        barrier.wait(timeout=30)
+
+    def writer(k):
+        try:
+            save_result(_result(robot, duration=0.1 * (k + 1)), out, figures=figures)
+            outcomes[k] = "ok"
+        except ResultError as exc:
+            outcomes[k] = str(exc)
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    winners = [k for k, v in outcomes.items() if v == "ok"]
+    assert len(outcomes) == 4 and len(winners) == 1, outcomes
+    assert all("while this run was being written" in v for k, v in outcomes.items()
+               if k != winners[0])
+    from oft_control.results.storage import load_result
+    assert load_result(out).t[-1] == pytest.approx(0.1 * (winners[0] + 1))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["same"]
+
+
+def test_an_edited_oft_page_is_not_overwritten(tmp_path, two_link):
+    """A page export_html wrote, then edited by the user (its generator tag kept): refused
+    byte for byte; the unedited page is replaced."""
+    page = tmp_path / "anim.html"
+    animation.export_html(_result(two_link), page)
+    assert animation.written_by_oft(page)
+    edited = page.read_bytes().replace(b"<body>", b"<body><p>my caption</p>", 1)
+    page.write_bytes(edited)
+    with pytest.raises(ConfigError, match="generator tag but its bytes are not the ones"):
+        animation.export_html(_result(two_link, duration=1.0), page)
+    assert page.read_bytes() == edited
+
+
+def test_bench_json_replaces_only_its_own_unedited_file(tmp_path, capsys):
+    """`oft bench --json` onto a user's file or an edited bench file: exit 2 before timing,
+    the file byte for byte; an unedited bench file is replaced."""
+    from oft_control.bench import BENCH_FORMAT, check_json_target, save_json
+    import json
+
+    mine = tmp_path / "notes.json"
+    mine.write_bytes(b'{"my": "data"}\n')
+    code, _, err = _main(["bench", "--json", str(mine), "--quick"], capsys)
+    assert code == 2 and "not a bench file oft_control wrote" in err and err.count("\n") == 1
+    assert mine.read_bytes() == b'{"my": "data"}\n'
+    ours = tmp_path / "bench.json"
+    save_json({"rows": [1.0]}, ours)
+    assert json.loads(ours.read_text())["format"] == BENCH_FORMAT
+    save_json({"rows": [2.0]}, ours)                    # our own, unedited: replaced
+    assert json.loads(ours.read_text())["rows"] == [2.0]
+    edited = ours.read_bytes().replace(b"2.0", b"1.5")
+    ours.write_bytes(edited)
+    with pytest.raises(ConfigError, match="or it was edited since"):
+        check_json_target(ours)
+    assert ours.read_bytes() == edited
+
+
+def test_a_doctored_legacy_folder_is_not_loaded(tmp_path):
+    """A result turned into format 1 (digests and manifest removed, q scaled by 100 with
+    metrics to match): load_result refuses it as unverifiable; a re-run may replace it."""
+    import json
+    from oft_control.results.storage import MANIFEST, check_output_folder, load_result
+
+    folder = save_result(_result(load_robot("two_link")), tmp_path / "old")
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["format_version"] = 1
+    summary.pop("result_npz_sha256")
+    (folder / "summary.json").write_text(json.dumps(summary))
+    (folder / MANIFEST).unlink()
+    with pytest.raises(ResultError, match="legacy format 1.*never read as a current result"):
+        load_result(folder)
+    assert check_output_folder(folder, overwrite=True) == folder
+
+
+def test_a_result_without_its_manifest_is_not_loaded(tmp_path):
+    """Format 2 with manifest.json deleted (so the summary's digest is unchecked): refused."""
+    from oft_control.results.storage import MANIFEST, load_result
+
+    folder = save_result(_result(load_robot("two_link")), tmp_path / "r")
+    (folder / MANIFEST).unlink()
+    with pytest.raises(ResultError, match="manifest.json is missing"):
+        load_result(folder)
