@@ -134,7 +134,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
     plant = build_plant(spec.plant, robot)
     if isinstance(plant, PinocchioPlant):
         plant.check_lag_step(options.effective_dt)
-    options.check_memory(robot.nv, 1, 1)       # a lower bound, before the feasibility grid
+    options.check_memory(robot.nv, 0, 0)       # a lower bound, before the feasibility grid
     name, trajectory = _trajectory(spec, robot)
     peak = check_feasibility(robot, trajectory, spec.duration)
     regressor, gains, theta = _model(spec, robot, trajectory, peak)

@@ -160,10 +160,22 @@ class FrictionAwareRegressor(Regressor):
 
 def friction_column_peaks(regressor: FrictionAwareRegressor, trajectory, duration: float,
                           dt: float = 1e-3) -> np.ndarray:
-    """sup_t |Y_c,i(t)| of the appended blocks along a trajectory on [0, duration]: (k, n)."""
-    t = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
-    s = trajectory.evaluate(t)
-    cols = regressor.friction_columns(s.qd, s.qdd)           # (T, n, k n)
-    n = regressor.num_joints
-    diag = np.abs(cols[:, np.arange(n)[None, :], np.arange(cols.shape[-1]).reshape(-1, n)])
-    return diag.max(axis=0)                                 # (k, n)
+    """sup_t |Y_c,i(t)| of the appended blocks along a trajectory on [0, duration]: (k, n),
+    evaluated `CHUNK` samples at a time (bounded memory for long runs)."""
+    samples = int(round(duration / dt)) + 1
+    step = duration / (samples - 1) if samples > 1 else 0.0
+    n, peak = regressor.num_joints, None
+    for start in range(0, samples, CHUNK):
+        t = np.arange(start, min(samples, start + CHUNK)) * step     # = np.linspace's grid
+        if start + CHUNK >= samples:
+            t[-1] = duration
+        s = trajectory.evaluate(t)
+        cols = regressor.friction_columns(s.qd, s.qdd)       # (T, n, k n)
+        diag = np.abs(cols[:, np.arange(n)[None, :], np.arange(cols.shape[-1]).reshape(-1, n)])
+        part = diag.max(axis=0)                             # (k, n)
+        peak = part if peak is None else np.maximum(peak, part)
+    return peak
+
+
+CHUNK = 65_536
+"""Samples evaluated at a time by `friction_column_peaks`."""

@@ -86,3 +86,20 @@ def test_the_chunked_peak_equals_the_whole_grid(monkeypatch):
     whole = np.abs(feasibility.required_torque(robot, trajectory, 1.5)).max(axis=0)
     monkeypatch.setattr(feasibility, "PEAK_CHUNK", 7)
     assert np.array_equal(feasibility.peak_required_torque(robot, trajectory, 1.5), whole)
+
+
+def test_the_chunked_friction_peaks_equal_the_whole_grid(monkeypatch):
+    """sup |Y_c| of viscous + Coulomb columns on T1 over 1.5 s: 7 samples at a time equals the
+    max over the columns evaluated on the whole linspace grid at once."""
+    from oft_control.regressor import friction
+    from oft_control.regressor.two_link import TwoLinkRegressor
+
+    reg = friction.FrictionAwareRegressor(TwoLinkRegressor(), viscous=True, coulomb=True)
+    trajectory = paper_trajectory("T1")
+    s = trajectory.evaluate(np.linspace(0.0, 1.5, 1501))
+    cols = reg.friction_columns(s.qd, s.qdd)
+    n = reg.num_joints
+    whole = np.abs(cols[:, np.arange(n)[None, :],
+                        np.arange(cols.shape[-1]).reshape(-1, n)]).max(axis=0)
+    monkeypatch.setattr(friction, "CHUNK", 7)
+    assert np.array_equal(friction.friction_column_peaks(reg, trajectory, 1.5), whole)
