@@ -7,7 +7,9 @@ bytes) and refuses an answer that announces more than `MAX_HANDSHAKE_BYTES`: a s
 accepts and never speaks, closes at once, or sends a banner (SSH, HTTP, …, which Dask would read
 as a frame of exabytes) is one clear `ConfigError`, not a hang or a MemoryError. Then the Dask
 client connects, and `connect` waits at most `WORKER_TIMEOUT_S` for a first worker: a scheduler
-without workers is an error that says so, not a silent wait.
+without workers is an error that says so, not a silent wait. While the runs execute,
+`completed` yields them as they finish and stops with a `ConfigError` once the scheduler has
+had no worker for `WORKER_TIMEOUT_S` (or cannot be reached), instead of waiting forever.
 """
 
 from __future__ import annotations
@@ -122,3 +124,54 @@ def connect(address: str, worker_timeout: float = WORKER_TIMEOUT_S):
                           f"again; finished runs are kept ({type(exc).__name__})",
                           value=address) from None
     return client
+
+
+POLL_S = 2.0
+"""How often `completed` checks the scheduler's workers while no run finishes, s."""
+
+
+def _worker_count(client) -> int:
+    info = client.scheduler_info(n_workers=-1) if _takes_n_workers(client) \
+        else client.scheduler_info()
+    return len(info.get("workers") or {})
+
+
+def _takes_n_workers(client) -> bool:
+    import inspect
+
+    try:
+        return "n_workers" in inspect.signature(client.scheduler_info).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def completed(client, futures, worker_timeout: float = WORKER_TIMEOUT_S,
+              poll: float = POLL_S):
+    """Yield `futures` as they finish; `ConfigError` when the scheduler has had no worker for
+    `worker_timeout` s while runs remain, or stops answering (the remaining runs are not
+    done; finished ones were yielded)."""
+    from distributed import wait
+
+    pending, lonely_since = list(futures), None
+    while pending:
+        try:
+            done, not_done = wait(pending, timeout=poll, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done, not_done = set(), pending
+        yield from [f for f in pending if f in done]           # submission order
+        pending = [f for f in pending if f not in done]
+        if done or not pending:
+            lonely_since = None
+            continue
+        try:
+            workers = _worker_count(client)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"lost the Dask scheduler with {len(pending)} runs not done: "
+                              f"{exc}; finished runs are kept, run again to do the rest") \
+                from None
+        now = time.monotonic()
+        lonely_since = None if workers else (lonely_since or now)
+        if lonely_since is not None and now - lonely_since >= worker_timeout:
+            raise ConfigError(f"the Dask scheduler has had no worker for {worker_timeout:g} s "
+                              f"with {len(pending)} runs not done; finished runs are kept: "
+                              f"start a worker and run again to do the rest")

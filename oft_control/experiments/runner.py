@@ -152,11 +152,10 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
                 yield run, exc
         return
     if scheduler is not None:
-        from .dask_client import connect
+        from .dask_client import completed as dask_completed, connect
         client = connect(scheduler)      # deadlines: connection, handshake, first worker
-        from distributed import as_completed
-        submit, completed, close = (lambda *a: client.submit(*a, pure=False), as_completed,
-                                    client.close)
+        submit, close = lambda *a: client.submit(*a, pure=False), client.close
+        completed = lambda fs: dask_completed(client, fs)  # noqa: E731 (stops without workers)
     else:
         pool = cf.ProcessPoolExecutor(max_workers=workers,
                                       mp_context=multiprocessing.get_context("spawn"),

@@ -263,13 +263,23 @@ def locked_parent(target: Path):
         os.close(fd)                 # releases the lock
 
 
-def commit_folder(tmp: Path, target: Path) -> None:
+class TargetChanged(OSError):
+    """`commit_folder` found the replaced content changed since it was checked (it put it
+    back)."""
+
+
+def commit_folder(tmp: Path, target: Path,
+                  unchanged: Callable[[Path], bool] | None = None) -> None:
     """Move the finished temporary folder `tmp` onto `target`.
 
     An empty or missing `target` is replaced in one rename. A non-empty one is swapped with
     `tmp` in one atomic step where the system can (`USE_EXCHANGE`), else renamed to an
     ``.old-`` sibling before `tmp` is renamed in; the old content is then deleted. A kill
     between the two renames is undone by the next `recover` of `target`.
+
+    `unchanged(folder)`, if given, is asked about the replaced content once it has been moved
+    aside (so nobody can add to it any more): when it says False, the old content is put back,
+    `tmp` keeps the new one, and `TargetChanged` is raised — nothing is deleted.
     """
     tmp, target = Path(tmp), Path(target)
     with contextlib.suppress(FileNotFoundError):
@@ -281,10 +291,17 @@ def commit_folder(tmp: Path, target: Path) -> None:
         if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
             raise
     if _exchange(tmp, target):       # tmp now holds the old content, under its .partial- name
+        if unchanged is not None and not unchanged(tmp):
+            if not _exchange(tmp, target):
+                raise OSError(errno.EIO, "cannot swap the earlier content back", str(target))
+            raise TargetChanged(errno.EBUSY, "changed while it was being replaced", str(target))
         _remove_folder(tmp)
         return
     old = target.with_name(hidden_name(target.name, "old"))
     os.rename(target, old)
+    if unchanged is not None and not unchanged(old):
+        os.rename(old, target)
+        raise TargetChanged(errno.EBUSY, "changed while it was being replaced", str(target))
     try:
         os.rename(tmp, target)
     except BaseException:

@@ -252,7 +252,11 @@ def save_result(result: SimResult, folder: Path, figures=None, overwrite: bool =
             now = folder_state(folder)
             if now != state:
                 raise ResultError(_changed(folder, state, now), value=str(folder))
-            atomic.commit_folder(tmp, folder)
+            try:           # checked once more after it is moved aside: nothing is lost
+                atomic.commit_folder(tmp, folder, lambda old: folder_state(old) == state)
+            except atomic.TargetChanged:
+                raise ResultError(_changed(folder, state, folder_state(folder)),
+                                  value=str(folder)) from None
     except OSError as exc:
         atomic.discard(tmp)
         raise ResultError(f"cannot write the result folder {str(folder)!r}: "
@@ -426,10 +430,9 @@ def load_result(folder: Path) -> SimResult:
         raise ResultError(f"{folder / MANIFEST} is missing, unreadable or does not list "
                           f"summary.json with its SHA-256; a result is read only as "
                           f"oft_control wrote it", value=str(folder))
-    if listed is not None:
-        from .provenance import file_sha256
-        if file_sha256(folder / "summary.json") != listed:
-            raise ResultError(f"{folder / 'summary.json'} was changed after it was written (its "
-                              f"SHA-256 differs from the one in {folder / MANIFEST}); a result "
-                              f"is read only as oft_control wrote it")
+    from .provenance import file_sha256
+    if file_sha256(folder / "summary.json") != listed:
+        raise ResultError(f"{folder / 'summary.json'} was changed after it was written (its "
+                          f"SHA-256 differs from the one in {folder / MANIFEST}); a result "
+                          f"is read only as oft_control wrote it")
     return result

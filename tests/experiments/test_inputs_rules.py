@@ -186,3 +186,21 @@ def test_a_scheduler_without_workers_fails_after_the_stated_deadline():
     with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cl:
         with pytest.raises(ConfigError, match="has no worker after 1 s"):
             dask_client.connect(cl.scheduler_address, worker_timeout=1)
+
+
+def test_runs_stop_with_an_error_when_the_scheduler_has_no_worker():
+    """Runs waiting on a scheduler without workers: `completed` raises after the worker
+    deadline (1 s) naming how many runs are not done; with a worker every run is yielded,
+    in submission order (3, 7, 11)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        futures = [client.submit(sum, [k, 1], pure=False) for k in range(2)]
+        with pytest.raises(ConfigError, match="no worker for 1 s with 2 runs not done"):
+            list(dask_client.completed(client, futures, worker_timeout=1, poll=0.2))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        futures = [client.submit(sum, [k, k + 1, 2], pure=False) for k in (0, 2, 4)]
+        assert [f.result() for f in dask_client.completed(client, futures, poll=0.2)] == \
+            [3, 7, 11]

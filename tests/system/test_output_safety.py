@@ -309,3 +309,23 @@ def test_a_result_without_its_manifest_is_not_loaded(tmp_path):
     (folder / MANIFEST).unlink()
     with pytest.raises(ResultError, match="manifest.json is missing"):
         load_result(folder)
+
+
+@pytest.mark.parametrize("exchange", [True, False])
+def test_a_file_that_slips_in_after_the_check_is_swapped_back(tmp_path, monkeypatch, exchange):
+    """A notes.txt added to the old result after the last check, right before the swap (a
+    writer that ignores the lock): once the old content is moved aside it is compared again,
+    put back with notes.txt byte for byte, and the save fails; with and without renameat2."""
+    out = save_result(_result(load_robot("two_link")), tmp_path / "x")
+    old = _snapshot(out)
+    monkeypatch.setattr(atomic, "USE_EXCHANGE", exchange and atomic.USE_EXCHANGE)
+    real = atomic.commit_folder
+
+    def late_writer(tmp, target, unchanged=None):
+        (Path(target) / "notes.txt").write_bytes(b"mine\n")
+        return real(tmp, target, unchanged)
+    monkeypatch.setattr(atomic, "commit_folder", late_writer)
+    with pytest.raises(ResultError, match="now also holds notes.txt"):
+        save_result(_result(load_robot("two_link"), duration=0.5), out, overwrite=True)
+    assert _snapshot(out) == {**old, "notes.txt": b"mine\n"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]
