@@ -55,6 +55,7 @@ from .folder import ExperimentLock, check_owner, identity
 from .spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from ..progress import Progress
 from .result_check import checked_summary
+from ..results.metrics import FINAL_WINDOW_S
 from ..results.sim_result import SimResult
 from ..results.storage import is_result_folder, recover_results, save_result
 from ..simulation import simulate
@@ -335,7 +336,7 @@ def write_index(folder: Path, spec: ExperimentSpec, runs: list[RunConfig],
                "encoder_counts_per_rev": sensor.get("encoder_counts_per_rev"),
                "noise_std_rad": sensor.get("noise_std_rad"),
                "model_scale": info.get("model_scale"), "wall_time_s": s["wall_time_s"],
-               "message": s["message"], "folder": str(path)}
+               "message": s["message"], "folder": str(path), "duration_s": s.get("duration_s")}
         rows.append(row)
     columns = list(INDEX_COLUMNS[:7]) + keys + list(INDEX_COLUMNS[7:])
     buf = io.StringIO()
@@ -394,7 +395,9 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
             return f"{fmt.format(np.median(values))} [{fmt.format(values.max())}]"
 
         not_settled = len(settle) - settled.size
-        settle_text = ("not settled" if not settled.size else stat(settled, "{:.2f}")
+        short = all(_num(r.get("duration_s")) < FINAL_WINDOW_S * (1 - 1e-9) for r in group)
+        settle_text = (f"n/a (< {FINAL_WINDOW_S:g} s run)" if short else "not settled"
+                       if not settled.size else stat(settled, "{:.2f}")
                        + (f" ({not_settled} not settled)" if mc and not_settled else ""))
         cells = ([label] + [group[0].get(k, "") for k in keys] + ([str(len(group))] if mc else [])
                  + [stat(final, "{:.2e}"), settle_text,

@@ -115,6 +115,7 @@ def test_a_legacy_run_folder_is_redone_not_trusted(tmp_path):
     report = run(path, out)
     assert (report.executed, report.skipped) == (1, 0)
     assert report.rows[0]["final_error_rad"] == pytest.approx(truth, rel=1e-12)
+    assert "| n/a (< 2 s run) |" in report.table        # 0.05 s runs have no settling time
 
 
 def test_list_refuses_a_sample_period_longer_than_the_run(tmp_path, capsys):

@@ -36,6 +36,8 @@ def test_per_sample_accumulation_equals_the_series_form(rng):
     (18.5, 20.0, True, None),       # below for 1.5 s only: not settled
     (19.96, 20.0, True, None),      # the compare_two_link case: not settled
     (2.0, 20.0, False, None),       # a diverged run never settles
+    (None, 1.0, True, None),        # a 1 s run cannot stay below for the 2 s window: n/a
+    (None, 2.0, True, 0.0),         # exactly the window: settled from the start
 ])
 def test_settled_means_below_the_tolerance_for_the_final_window(last_above, end, ok, expected):
     assert settling_time(last_above, end, ok) == expected
