@@ -6,8 +6,9 @@ package version, so editing a link mass in any of them, a mesh, a preset, or upg
 oft_control makes earlier results stale instead of current. The trajectory is named in the
 document and defined by the package's code (its version): a run reads no trajectory file.
 
-`[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path; a relative path in an
-experiment file means a path relative to that file's folder (`resolve_robot_name`).
+`[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path. Every relative path in
+an experiment file — ``[robot] name``, ``[plant] urdf``, ``preset_file``, in their tables or as
+sweep values — means a path relative to that file's folder (`resolve_relative_paths`).
 """
 
 from __future__ import annotations
@@ -84,3 +85,41 @@ def plant_urdf_digest(path: str) -> str | None:
     except (OSError, ValueError, SyntaxError) as exc:
         raise ConfigError(f"plant.urdf = {path!r} cannot be read to take its digest: "
                           f"{getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _relative_to(value, base: Path):
+    """A relative file path string made absolute against `base`; anything else unchanged."""
+    if not isinstance(value, str):
+        return value
+    path = Path(value).expanduser()
+    return str(path if path.is_absolute() else (Path(base) / path).resolve())
+
+
+def resolve_relative_paths(data: dict, base: Path) -> None:
+    """One rule for every file an experiment file names: a relative path is relative to the
+    file that names it (`base`, its folder), wherever it appears — ``[robot] name`` (a URDF
+    path; names such as ``ur5`` stay names), ``[plant] urdf``, ``[[controllers]]
+    preset_file``, and the same keys given as sweep values. Paths are made absolute in
+    `data`, so that a worker in another folder reads the same files."""
+    robot = data.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("name"), str):
+        robot["name"] = resolve_robot_name(robot["name"], base)
+    plant = data.get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("urdf"), str):
+        plant["urdf"] = _relative_to(plant["urdf"], base)
+    for table in data.get("controllers") or []:
+        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
+            table["preset_file"] = _relative_to(table["preset_file"], base)
+    sweep = data.get("sweep")
+    if not isinstance(sweep, dict):
+        return
+    for key, values in sweep.items():
+        if not isinstance(values, list):
+            continue
+        parts = str(key).split(".")
+        if key == "robot.name":
+            sweep[key] = [resolve_robot_name(v, base) if isinstance(v, str) else v
+                          for v in values]
+        elif key == "plant.urdf" or (len(parts) == 3 and parts[0] == "controllers"
+                                     and parts[2] == "preset_file"):
+            sweep[key] = [_relative_to(v, base) for v in values]

@@ -49,7 +49,7 @@ import numpy as np
 from ..controllers import CONTROLLER_CLASSES
 from ..controllers.preset_files import read_toml
 from ..errors import ConfigError
-from .inputs import plant_urdf_digest, preset_file_digest, resolve_robot_name, run_inputs
+from .inputs import plant_urdf_digest, preset_file_digest, resolve_relative_paths, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -443,42 +443,8 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check an experiment file (TOML)."""
     path = Path(path)
     data = read_toml(path, "experiment file")
-    _resolve_robot_paths(data, path.parent)
-    _resolve_preset_paths(data, path.parent)
+    resolve_relative_paths(data, path.parent)
     return parse_experiment(data, str(path))
-
-
-def _resolve_preset_paths(data: dict, base: Path) -> None:
-    """Make relative ``preset_file`` paths relative to `base` (the file's folder): those of
-    ``[[controllers]]`` and those given as sweep values (``controllers.<label>.preset_file``),
-    one rule for both."""
-    def resolved(value):
-        if not isinstance(value, str):
-            return value
-        path = Path(value).expanduser()
-        return str(path if path.is_absolute() else (base / path).resolve())
-
-    for table in data.get("controllers") or []:
-        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
-            table["preset_file"] = resolved(table["preset_file"])
-    sweep = data.get("sweep")
-    if isinstance(sweep, dict):
-        for key, values in sweep.items():
-            parts = str(key).split(".")
-            if len(parts) == 3 and parts[0] == "controllers" and parts[2] == "preset_file" \
-                    and isinstance(values, list):
-                sweep[key] = [resolved(v) for v in values]
-
-
-def _resolve_robot_paths(data: dict, base: Path) -> None:
-    """Make relative URDF paths in ``[robot] name`` (and its sweep) relative to `base`."""
-    robot = data.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("name"), str):
-        robot["name"] = resolve_robot_name(robot["name"], base)
-    sweep = data.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("robot.name"), list):
-        sweep["robot.name"] = [resolve_robot_name(v, base) if isinstance(v, str) else v
-                               for v in sweep["robot.name"]]
 
 
 # --- sweep points -----------------------------------------------------------------------------

@@ -55,8 +55,9 @@ def test_editing_the_plant_urdf_makes_runs_stale(tmp_path, monkeypatch):
     plant.write_text(plant.read_text().replace('<mass value="10"/>', '<mass value="11"/>', 1))
     report = run(path, out)
     assert (report.executed, report.skipped) == (1, 0)
-    assert expand_runs(load_experiment(path))[0].inputs["plant_urdf_digest"] == \
-        robot_files_digest(plant)
+    first = expand_runs(load_experiment(path))[0]
+    assert first.inputs["plant_urdf_digest"] == robot_files_digest(plant)
+    assert first.document["plant"]["urdf"] == str(plant.resolve())     # absolute: any worker
 
 
 SWEPT = """
