@@ -28,7 +28,8 @@ from .mujoco_plant import MujocoPlant
 from .options import SimulationOptions
 from .plan import check_compatible, initial_conditions, make_plan, new_raw
 from .plant import PinocchioPlant, as_plant
-from .run import build_result, controller_function, post_sample_function, reference_rows
+from .run import (_num_parameters, build_result, controller_function, post_sample_function,
+                  reference_rows)
 from .sensor import MeasurementNoise
 
 log = logging.getLogger(__name__)
@@ -94,6 +95,7 @@ def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
                           "actuator_time_constant")
     options = (options or SimulationOptions()).validated(robot.nv)
     check_compatible(robot, controller)
+    options.check_memory(robot.nv, controller.state_size, _num_parameters(controller))
     if options.sensor.is_continuous:
         raise ConfigError("the MuJoCo loop is a sampled-data loop: options.sensor must have "
                           "sample_rate_hz set (e.g. SensorModel(sample_rate_hz=1000.0) with "

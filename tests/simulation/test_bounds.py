@@ -103,3 +103,16 @@ def test_the_chunked_friction_peaks_equal_the_whole_grid(monkeypatch):
                         np.arange(cols.shape[-1]).reshape(-1, n)]).max(axis=0)
     monkeypatch.setattr(friction, "CHUNK", 7)
     assert np.array_equal(friction.friction_column_peaks(reg, trajectory, 1.5), whole)
+
+
+def test_the_mujoco_loop_checks_memory_before_allocating():
+    """The MuJoCo loop, like the Pinocchio one, refuses 1e8 steps (10⁵ s at 1 kHz) with the
+    memory figure instead of allocating the reference grid."""
+    pytest.importorskip("mujoco")
+    from oft_control.simulation.loop_mujoco import simulate_mujoco
+
+    built = build_run(RunSpec(duration=1.0, sensor=SensorModel(sample_rate_hz=1000.0),
+                              plant=PlantSpec(engine="mujoco")))
+    options = SimulationOptions(duration=100_000.0, sensor=SensorModel(sample_rate_hz=1000.0))
+    with pytest.raises(ConfigError, match=r"allocate ≈ .* GiB"):
+        simulate_mujoco(built.plant, built.controller, options)
