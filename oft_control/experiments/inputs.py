@@ -1,12 +1,14 @@
 """What an experiment run depends on besides its document: the robot's files and the package.
 
-A run's digest (`experiments.spec.RunConfig.digest`) covers these, so editing a link mass in
-the URDF, a mesh, or upgrading oft_control makes earlier results stale instead of current.
-The trajectory is named in the document and defined by the package's code (its version),
-or read from a file whose digest the run's inputs hold too (``trajectory_files``).
+A run's digest (`experiments.spec.RunConfig.digest`) covers every file a run reads — the
+robot's URDF and meshes, the ``[plant] urdf`` and its meshes, the preset files, a trajectory
+file (``trajectory_files``) — and the package version, so editing a link mass in any of them,
+a mesh, a preset, a trajectory sample, or upgrading oft_control makes earlier results stale
+instead of current.
 
-`[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path; a relative path in an
-experiment file means a path relative to that file's folder (`resolve_robot_name`).
+`[robot] name` is a robot name (``two_link``, ``ur5``) or a URDF path. Every relative path in
+an experiment file — ``[robot] name``, ``[plant] urdf``, ``preset_file``, in their tables or as
+sweep values — means a path relative to that file's folder (`resolve_relative_paths`).
 """
 
 from __future__ import annotations
@@ -71,3 +73,61 @@ def preset_file_digest(path: str) -> str:
     except OSError as exc:
         raise ConfigError(f"preset_file = {path!r} cannot be read: {exc.strerror or exc}") \
             from None
+
+
+def plant_urdf_digest(path: str) -> str | None:
+    """The digest of a ``[plant] urdf`` and the meshes it reads (None when it is not a
+    regular file: building the run reports that), or ConfigError."""
+    from ..results.provenance import robot_files_digest
+
+    if not Path(path).is_file():
+        return None
+    try:
+        return robot_files_digest(Path(path), ())
+    except (OSError, ValueError, SyntaxError) as exc:
+        raise ConfigError(f"plant.urdf = {path!r} cannot be read to take its digest: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _relative_to(value, base: Path):
+    """A relative file path string made absolute against `base`; anything else unchanged."""
+    if not isinstance(value, str):
+        return value
+    path = Path(value).expanduser()
+    return str(path if path.is_absolute() else (Path(base) / path).resolve())
+
+
+def resolve_relative_paths(data: dict, base: Path) -> None:
+    """One rule for every file an experiment file names: a relative path is relative to the
+    file that names it (`base`, its folder), wherever it appears — ``[robot] name`` (a URDF
+    path; names such as ``ur5`` stay names), ``[plant] urdf``, ``[[controllers]]
+    preset_file``, ``[robot] package_dirs``, ``[trajectory] file``, and the same keys given as
+    sweep values. Paths are made absolute in
+    `data`, so that a worker in another folder reads the same files."""
+    robot = data.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("name"), str):
+        robot["name"] = resolve_robot_name(robot["name"], base)
+    if isinstance(robot, dict) and isinstance(robot.get("package_dirs"), list):
+        robot["package_dirs"] = [_relative_to(d, base) for d in robot["package_dirs"]]
+    trajectory = data.get("trajectory")
+    if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
+        trajectory["file"] = _relative_to(trajectory["file"], base)
+    plant = data.get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("urdf"), str):
+        plant["urdf"] = _relative_to(plant["urdf"], base)
+    for table in data.get("controllers") or []:
+        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
+            table["preset_file"] = _relative_to(table["preset_file"], base)
+    sweep = data.get("sweep")
+    if not isinstance(sweep, dict):
+        return
+    for key, values in sweep.items():
+        if not isinstance(values, list):
+            continue
+        parts = str(key).split(".")
+        if key == "robot.name":
+            sweep[key] = [resolve_robot_name(v, base) if isinstance(v, str) else v
+                          for v in values]
+        elif key in ("plant.urdf", "trajectory.file") or (len(parts) == 3 and parts[0] == "controllers"
+                                     and parts[2] == "preset_file"):
+            sweep[key] = [_relative_to(v, base) for v in values]

@@ -152,6 +152,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
     check_engine(spec.plant.engine, plant, options)
+    if isinstance(plant, PinocchioPlant):
+        plant.check_lag_step(options.effective_dt)
+    options.check_memory(robot.nv, 0, 0)       # a lower bound, before the feasibility grid
     name, trajectory = _trajectory(spec, robot)
     if hasattr(trajectory, "fit_summary"):
         log.info("trajectory %s: %s", name, trajectory.fit_summary)

@@ -52,8 +52,8 @@ from ..controllers.preset_files import read_toml
 from ..errors import ConfigError
 from ..model.engines import DEFAULT_ENGINE
 from ..model.friction_terms import COEFFICIENTS
-from .inputs import preset_file_digest, resolve_robot_name, run_inputs
 from ..trajectory_file import trajectory_file_digests
+from .inputs import plant_urdf_digest, preset_file_digest, resolve_relative_paths, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -474,7 +474,7 @@ def _check_sections(spec: ExperimentSpec) -> None:
         try:
             options = SimulationOptions(duration=s.duration, dt=min(s.dt, s.duration),
                                         sensor=sensor_model(spec.sensor, 0))
-            options.check_memory(1, 1, 1)
+            options.validated(1).check_memory(1, 1, 1)   # steps, sample period, memory
         except ConfigError as exc:
             raise exc.located(f"{src}: simulation") from None
 
@@ -513,48 +513,8 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check an experiment file (TOML)."""
     path = Path(path)
     data = read_toml(path, "experiment file")
-    _resolve_robot_paths(data, path.parent)
-    _resolve_preset_paths(data, path.parent)
-    _resolve_trajectory_paths(data, path.parent)
+    resolve_relative_paths(data, path.parent)
     return parse_experiment(data, str(path))
-
-
-def _resolve_preset_paths(data: dict, base: Path) -> None:
-    """Make relative ``[[controllers]] preset_file`` paths relative to `base` (the file's
-    folder)."""
-    for table in data.get("controllers") or []:
-        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
-            path = Path(table["preset_file"]).expanduser()
-            table["preset_file"] = str(path if path.is_absolute() else (base / path).resolve())
-
-
-def _resolve_trajectory_paths(data: dict, base: Path) -> None:
-    """Make a relative ``[trajectory] file`` (and its sweep values) relative to `base`."""
-    def resolved(value):
-        if not isinstance(value, str):
-            return value
-        path = Path(value).expanduser()
-        return str(path if path.is_absolute() else (base / path).resolve())
-    table = data.get("trajectory")
-    if isinstance(table, dict) and "file" in table:
-        table["file"] = resolved(table["file"])
-    sweep = data.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("trajectory.file"), list):
-        sweep["trajectory.file"] = [resolved(v) for v in sweep["trajectory.file"]]
-
-
-def _resolve_robot_paths(data: dict, base: Path) -> None:
-    """Make relative URDF paths in ``[robot] name`` (and its sweep) relative to `base`."""
-    robot = data.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("name"), str):
-        robot["name"] = resolve_robot_name(robot["name"], base)
-    if isinstance(robot, dict) and isinstance(robot.get("package_dirs"), list):
-        robot["package_dirs"] = [str((base / Path(d).expanduser()).resolve())
-                                 if isinstance(d, str) else d for d in robot["package_dirs"]]
-    sweep = data.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("robot.name"), list):
-        sweep["robot.name"] = [resolve_robot_name(v, base) if isinstance(v, str) else v
-                               for v in sweep["robot.name"]]
 
 
 # --- sweep points -----------------------------------------------------------------------------
@@ -676,6 +636,9 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         if point_spec.trajectory.file is not None:     # the samples decide the run too
             point_inputs = {**point_inputs, "trajectory_files":
                             trajectory_file_digests(point_spec.trajectory.file)}
+        plant_urdf = point_spec.plant.plant_spec(base=spec.source).urdf
+        if plant_urdf is not None:
+            point_inputs = {**point_inputs, "plant_urdf_digest": plant_urdf_digest(plant_urdf)}
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):

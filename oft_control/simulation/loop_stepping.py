@@ -26,7 +26,8 @@ from .loop_numpy import NumpyLoop, State
 from .options import SimulationOptions
 from .plan import check_compatible, initial_conditions, make_plan, new_raw
 from .plant import PinocchioPlant
-from .run import build_result, controller_function, post_sample_function, reference_rows
+from .run import (_num_parameters, build_result, controller_function, post_sample_function,
+                  reference_rows)
 from .sensor import MeasurementNoise
 
 log = logging.getLogger(__name__)
@@ -97,6 +98,7 @@ def simulate_stepping(plant: PinocchioPlant, controller: Controller, engine: Eng
     if why:
         raise ConfigError(why)
     check_compatible(robot, controller)
+    options.check_memory(robot.nv, controller.state_size, _num_parameters(controller))
     compiled = options.backend != "numpy" and not kernels.unsupported([controller])
     if options.backend == "numba" and not compiled:
         raise ConfigError(f"backend 'numba' is not available on the {engine.name} plant: "
