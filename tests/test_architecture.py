@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "oft_control"
 
 LAYERS = {
-    "errors": 0, "_lazy": 0, "_version": 0,
+    "errors": 0, "_lazy": 0, "_version": 0, "toml_input": 0,
     "model": 1, "trajectory": 1,
     "regressor": 2,
     "controllers": 3,

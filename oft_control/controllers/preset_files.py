@@ -10,16 +10,22 @@ A preset file has three tables::
 ``[tuned_for]`` records what the gains were made for; `mismatches` names what differs from a
 run, so ``oft run`` can warn when a preset is used on something else. This module imports no
 numpy (the command line lists the bundled names with it).
+
+The θ̂(0) convention: ``theta0_scale = x`` records that the gains were judged from the initial
+estimate θ̂(0) = x·θ (`oft tune` judges from x = 0, no prior knowledge, by default). A preset
+holds for every start at least as close to θ, |1 − x'| ≤ |1 − x|: only a run that starts
+farther from θ is a mismatch (a preset tuned from 0 is used without a warning at ``oft run``'s
+default 0.8).
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..toml_input import read_toml  # noqa: F401  (the one TOML reader; re-exported)
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "presets"
 """Folder of the bundled preset files."""
@@ -37,6 +43,9 @@ class PresetFile:
         description: one line for people.
         command: the command that produced the preset, if recorded.
         path: the file it was read from (None for one built in memory).
+        extra: what `oft tune` records in ``[preset]`` about its study: ``written_by``,
+            ``trials`` (complete trials when written), ``settled`` (false: no candidate
+            settled on every member; written only with ``--write-unsettled``).
     """
 
     name: str
@@ -46,12 +55,20 @@ class PresetFile:
     description: str = ""
     command: str = ""
     path: Path | None = None
+    extra: dict = field(default_factory=dict)
 
     def mismatches(self, actual: dict) -> list[str]:
         """'key: tuned for X, used with Y' for each `tuned_for` key whose value differs from
-        `actual` (keys missing from `actual` are not compared)."""
+        `actual` (keys missing from `actual` are not compared; ``theta0_scale`` differs only
+        when `actual` starts farther from θ, see the module docstring)."""
         out = []
         for key, want in self.tuned_for.items():
+            if key == "theta0_scale" and key in actual and _is(want, "number") \
+                    and _is(actual[key], "number"):
+                if abs(1.0 - actual[key]) > abs(1.0 - want) + 1e-12:
+                    out.append(f"{key}: tuned from θ̂(0) = {want!r}·θ, used from "
+                               f"{actual[key]!r}·θ (farther from θ)")
+                continue
             if key in actual and not _same(want, actual[key]):
                 out.append(f"{key}: tuned for {want!r}, used with {actual[key]!r}")
         return out
@@ -62,6 +79,7 @@ class PresetFile:
                  f"description = {_toml(self.description)}"]
         if self.command:
             lines.append(f"command = {_toml(self.command)}")
+        lines += [f"{k} = {_toml(self.extra[k])}" for k in EXTRA_KEYS if k in self.extra]
         lines += ["", "[tuned_for]"] + [f"{k} = {_toml(v)}" for k, v in self.tuned_for.items()]
         lines += ["", "[gains]"] + [f"{k} = {_toml(v)}" for k, v in self.gains.items()]
         return "\n".join(lines) + "\n"
@@ -75,12 +93,28 @@ def _same(a, b) -> bool:
     return a == b
 
 
+def _toml_string(text: str) -> str:
+    """A TOML basic string of `text`: backslash, quote and every control character escaped
+    (a robot file ``we\\x1bird.urdf`` stays readable); a lone surrogate (a file name that is
+    not UTF-8) is written as the text ``\\udcXX``."""
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    out = []
+    for c in text:
+        if c in '"\\':
+            out.append("\\" + c)
+        elif ord(c) < 0x20 or ord(c) == 0x7F:
+            out.append(f"\\u{ord(c):04x}")
+        else:
+            out.append(c)
+    return '"' + "".join(out) + '"'
+
+
 def _toml(value) -> str:
     """A TOML value: strings, numbers (full precision), booleans, lists and inline tables."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return _toml_string(value)
     if isinstance(value, (int, float)):
         if not math.isfinite(value):
             raise ConfigError(f"a preset value must be finite, got {value!r}")
@@ -92,35 +126,37 @@ def _toml(value) -> str:
     return "[" + ", ".join(_toml(v) for v in value) + "]"
 
 
-def read_toml(path: str | Path, what: str) -> dict:
-    """The parsed TOML document of a `what` file ("preset file", "experiment file"), or one
-    `ConfigError` line: unreadable, not UTF-8 text, or not valid TOML."""
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not a TOML text file (byte {exc.start} is not UTF-8)",
-                          where=str(path)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", where=str(path)) from None
-
-
 def load_preset_file(path: str | Path) -> PresetFile:
     """Read and check a preset file; a bad one raises `ConfigError` naming the file and key."""
     path = Path(path)
-    data = read_toml(path, "preset file")
+    return preset_from_document(read_toml(path, "preset file"), path)
+
+
+def preset_from_document(data: dict, path: Path) -> PresetFile:
+    """The checked `PresetFile` of a parsed preset document read from `path`."""
     unknown = sorted(set(data) - {"preset", "tuned_for", "gains"})
     if unknown or not isinstance(data.get("preset"), dict) or not isinstance(data.get("gains"),
                                                                               dict):
         raise ConfigError("expected the tables [preset], [tuned_for] and [gains]"
                           + (f"; unknown key {unknown[0]!r}" if unknown else ""), where=str(path))
     head = data["preset"]
-    bad = sorted(set(head) - {"name", "controller", "description", "command"})
+    bad = sorted(set(head) - set(HEAD_KEYS))
     if bad:
-        raise ConfigError(f"preset.{bad[0]}: unknown key; valid: controller, command, "
-                          f"description, name", where=str(path))
+        raise ConfigError(f"preset.{bad[0]}: unknown key; valid: {', '.join(sorted(HEAD_KEYS))}",
+                          where=str(path))
+    for key, kind in HEAD_KEYS.items():
+        if key in head and not _is(head[key], kind):
+            raise ConfigError(f"preset.{key} = {head[key]!r}: expected {_KIND_TEXT[kind]}",
+                              where=str(path), value=head[key])
+    tuned = data.get("tuned_for", {})
+    if not isinstance(tuned, dict):
+        raise ConfigError(f"tuned_for = {tuned!r}: expected a table [tuned_for] (robot, "
+                          f"trajectory, torque_limit, theta0_scale, sensor, …)",
+                          where=str(path), value=tuned)
+    for key, kind in TUNED_FOR_KEYS.items():
+        if key in tuned and not _is(tuned[key], kind):
+            raise ConfigError(f"tuned_for.{key} = {tuned[key]!r}: expected {_KIND_TEXT[kind]}",
+                              where=str(path), value=tuned[key])
     for key, value in data["gains"].items():
         values = value if isinstance(value, list) else [value]
         if not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -129,9 +165,36 @@ def load_preset_file(path: str | Path) -> PresetFile:
                               where=str(path))
     return PresetFile(name=str(head.get("name", path.stem)),
                       controller=str(head.get("controller", "adaptive_oft")),
-                      gains=dict(data["gains"]), tuned_for=dict(data.get("tuned_for", {})),
+                      gains=dict(data["gains"]), tuned_for=dict(tuned),
                       description=str(head.get("description", "")),
-                      command=str(head.get("command", "")), path=path)
+                      command=str(head.get("command", "")), path=path,
+                      extra={k: head[k] for k in EXTRA_KEYS if k in head})
+
+
+HEAD_KEYS = {"name": "str", "controller": "str", "description": "str", "command": "str",
+             "written_by": "str", "trials": "int", "settled": "bool"}
+"""The keys of ``[preset]`` and their kinds (``written_by``, ``trials``, ``settled``: what
+`oft tune` records of the study a preset comes from)."""
+EXTRA_KEYS = ("written_by", "trials", "settled")
+TUNED_FOR_KEYS = {"robot": "str", "trajectory": "str", "torque_limit": "numbers",
+                  "theta0_scale": "number", "sensor": "table", "monte_carlo": "int",
+                  "duration": "number", "dt": "number", "adapt_friction": "str",
+                  "plant": "table"}
+"""The ``[tuned_for]`` keys oft reads, and their kinds (other keys are kept as they are)."""
+_KIND_TEXT = {"str": "a string", "int": "a whole number", "bool": "true or false",
+              "number": "a finite number", "numbers": "a list of finite numbers",
+              "table": "a table"}
+
+
+def _is(value, kind: str) -> bool:
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return {"str": lambda: isinstance(value, str),
+            "int": lambda: isinstance(value, int) and not isinstance(value, bool),
+            "bool": lambda: isinstance(value, bool),
+            "number": lambda: number(value),
+            "numbers": lambda: isinstance(value, list) and all(number(v) for v in value),
+            "table": lambda: isinstance(value, dict)}[kind]()
 
 
 def bundled_preset_names() -> list[str]:

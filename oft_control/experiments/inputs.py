@@ -63,8 +63,9 @@ def preset_file_digest(path: str) -> str:
     """SHA-256 of a ``[[controllers]] preset_file`` (its gains decide the run), or ConfigError."""
     import hashlib
 
+    from ..toml_input import read_regular_file
+
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise ConfigError(f"preset_file = {path!r} cannot be read: {exc.strerror or exc}") \
-            from None
+        return hashlib.sha256(read_regular_file(path, "preset file")).hexdigest()
+    except ConfigError as exc:
+        raise exc.located(f"preset_file = {path!r}") from None

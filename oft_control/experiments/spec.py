@@ -47,8 +47,8 @@ from typing import Any
 import numpy as np
 
 from ..controllers import CONTROLLER_CLASSES
-from ..controllers.preset_files import read_toml
-from ..errors import ConfigError
+from ..toml_input import read_toml
+from ..errors import MAX_SEED, ConfigError
 from .inputs import preset_file_digest, resolve_robot_name, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
@@ -392,8 +392,9 @@ def _check_run_count(source: str, sweep_lengths: list[int], samples: int,
 def _check_sections(spec: ExperimentSpec) -> None:
     src = spec.source
     e, s, m = spec.experiment, spec.simulation, spec.monte_carlo
-    if e.seed < 0:
-        raise ConfigError(f"{src}: experiment.seed = {e.seed}: expected a whole number ≥ 0")
+    if e.seed < 0 or e.seed > MAX_SEED:
+        raise ConfigError(f"{src}: experiment.seed = {e.seed}: expected a whole number in "
+                          f"0 … 2**32 − 1 ({MAX_SEED})")
     if not _FOLDER_NAME.fullmatch(e.name) or len(e.name) > MAX_LABEL_CHARS:
         raise ConfigError(f"{src}: experiment.name = {e.name!r}: expected a plain folder name of "
                           f"at most {MAX_LABEL_CHARS} letters, digits, '_', '.', '-' (it names "
