@@ -11,6 +11,7 @@ This module imports no numpy (the command line loads it at start).
 from __future__ import annotations
 
 import os
+import re
 import stat
 import tomllib
 from pathlib import Path
@@ -22,6 +23,10 @@ MAX_BYTES = 4 * 1024 * 1024
 MAX_DEPTH = 32
 """Deepest nesting of tables and arrays accepted in a TOML document."""
 
+_LONG_KEY = re.compile(r"(?<![A-Za-z0-9_\-\"'])(?:(?:[A-Za-z0-9_-]++|\"[^\"\n]*+\"|'[^'\n]*+')"
+                       r"[ \t]*+\.[ \t]*+){256}")
+"""A dotted key of more than 256 parts (tomllib's time grows with its square; the depth cap
+refuses it anyway once parsed): refused before parsing."""
 _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
           (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISSOCK, "a socket"))
@@ -82,6 +87,9 @@ def depth(document) -> int:
 
 def parse_toml(text: str, where: str) -> dict:
     """The parsed document of TOML `text` (read from `where`), or one `ConfigError`."""
+    if _LONG_KEY.search(text):
+        raise ConfigError(f"a dotted key of more than 256 parts (tables nested deeper than "
+                          f"{MAX_DEPTH} levels): not a file oft reads", where=where)
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
