@@ -57,6 +57,19 @@ class ViewerError(OftError):
     """The meshcat viewer (live server or HTML export) could not be started or fed."""
 
 
+MAX_SEED = 2 ** 32 - 1
+"""Every seed oft takes (``--seed`` of every command, ``[experiment] seed``, `oft tune`'s
+sampler and Monte Carlo draws) lies in 0 … 2**32 − 1 (the range Optuna's samplers accept)."""
+
+
+def check_seed(value, name: str = "seed") -> int:
+    """`value` as a seed in 0 … `MAX_SEED`, or `ConfigError` naming `name` and the range."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{name} = {value!r}: expected a whole number in 0 … 2**32 − 1 "
+                          f"({MAX_SEED})", value=value, valid=(0, MAX_SEED))
+    return value
+
+
 def format_vector(values, unit: str = "", digits: int = 4) -> str:
     """Render a short vector as ``(a, b, c) unit`` for messages."""
     body = ", ".join(f"{float(v):.{digits}g}" for v in values)

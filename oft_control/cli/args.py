@@ -47,6 +47,27 @@ def non_negative_int(text: str) -> int:
     raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
 
 
+def seed(text: str) -> int:
+    """Parse a seed, a whole number in 0 … 2**32 − 1 (argparse type of every ``--seed``)."""
+    from ..errors import MAX_SEED
+
+    if text.strip().isdigit() and int(text) <= MAX_SEED:
+        return int(text)
+    raise argparse.ArgumentTypeError(f"{text!r} is not a seed: expected a whole number in "
+                                     f"0 … 2**32 − 1 ({MAX_SEED})")
+
+
+def bounded_int(limit: int, what: str):
+    """An argparse type: a whole number in 1 … `limit` (`what` names the bound's reason)."""
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"{text} is more than {limit} ({what})")
+        return value
+    parse.__name__ = "bounded_int"
+    return parse
+
+
 def positive_float(text: str) -> float:
     """Parse a finite float > 0 (argparse type)."""
     return _number(text, allow_zero=False)

@@ -19,9 +19,9 @@ from .args import (
     gain_names,
     gain_override,
     non_negative_float,
-    non_negative_int,
     plant_spec_from_args,
     positive_float,
+    seed,
     sensor_from_args,
 )
 
@@ -73,7 +73,7 @@ def add_parser(sub) -> None:
                    help=f"override one gain ({', '.join(gain_names())}; symbols in "
                         f"docs/theory.md); repeatable")
     add_sensor_arguments(p)
-    p.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="noise seed, 0 … 2**32 − 1 (default 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="results folder (default: a fresh folder under results/)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")

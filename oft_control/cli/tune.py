@@ -6,14 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..tuning.limits import MAX_BATCH, MAX_MONTE_CARLO, MAX_TRIALS
 from .args import (
     _sigterm_as_interrupt,
     add_sensor_arguments,
+    bounded_int,
     float_list,
     non_negative_float,
     non_negative_int,
     positive_float,
     positive_int,
+    seed,
     sensor_from_args,
 )
 
@@ -42,16 +45,21 @@ def add_parser(sub) -> None:
     add_sensor_arguments(p)
     p.add_argument("--adapt-friction", default=None, metavar="TERMS",
                    help="also adapt friction columns, e.g. viscous+coulomb (adds gamma_friction)")
-    p.add_argument("--trials", type=positive_int, default=200, metavar="N",
-                   help="candidates in total, counting a resumed study's (default 200)")
-    p.add_argument("--batch", type=positive_int, default=8, metavar="B",
-                   help="candidates per batch, simulated together (default 8)")
-    p.add_argument("--monte-carlo", type=non_negative_int, default=8, metavar="M",
-                   help="members per candidate, judged by the worst (default 8; ≥ 1)")
+    p.add_argument("--trials", type=bounded_int(MAX_TRIALS, "trials of one study"),
+                   default=200, metavar="N",
+                   help=f"candidates in total, counting a resumed study's (default 200; at "
+                        f"most {MAX_TRIALS:,})")
+    p.add_argument("--batch", type=bounded_int(MAX_BATCH, "candidates per batch"), default=8,
+                   metavar="B", help=f"candidates per batch, simulated together (default 8; at "
+                                     f"most {MAX_BATCH:,})")
+    p.add_argument("--monte-carlo", type=_monte_carlo, default=8, metavar="M",
+                   help=f"members per candidate, judged by the worst (default 8; 1 … "
+                        f"{MAX_MONTE_CARLO:,})")
     p.add_argument("--workers", type=positive_int, default=1, metavar="N",
                    help="processes simulating a batch's members (default 1)")
-    p.add_argument("--seed", type=non_negative_int, default=0,
-                   help="seed of the sampler and the Monte Carlo draws (default 0)")
+    p.add_argument("--seed", type=seed, default=0,
+                   help="seed of the sampler and the Monte Carlo draws, 0 … 2**32 − 1 "
+                        "(default 0)")
     p.add_argument("--torque-headroom", type=non_negative_float, default=0.1, metavar="H",
                    help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
                         "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
@@ -70,12 +78,24 @@ def add_parser(sub) -> None:
                         "figure go next to it")
     p.add_argument("--study-dir", type=Path, default=None, metavar="DIR",
                    help="resumable study storage (default: <out stem>.study next to --out)")
+    p.add_argument("--write-unsettled", action="store_true",
+                   help="when no candidate settles on every member, still write the best "
+                        "(marked settled = false; the exit status stays 1)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress on stderr (default: on)")
     p.add_argument("--verify", type=Path, default=None, metavar="PRESET.toml",
                    help="no search: print the worst-case figures of this preset file on the "
                         "Monte Carlo set (--monte-carlo, --seed); writes nothing")
     p.set_defaults(func=cmd_tune)
+
+
+def _monte_carlo(text: str) -> int:
+    """``--monte-carlo``: 0 passes here, so that `study.prepare` explains why it is refused."""
+    value = non_negative_int(text)
+    if value > MAX_MONTE_CARLO:
+        raise argparse.ArgumentTypeError(f"{text} is more than {MAX_MONTE_CARLO} (members per "
+                                         f"candidate)")
+    return value
 
 
 def cmd_tune(args) -> int:
@@ -88,11 +108,18 @@ def _tune(args) -> int:
     import shlex
 
     from ..experiments.run_spec import RunSpec
-    from ..tuning.report import check_out_path, write_outputs
+    from ..tuning import study_folder
+    from ..tuning.report import check_out_path, settled, unsettled_reasons, write_outputs
     from ..tuning.space import parse_override
     from ..tuning.study import TuneRequest, prepare, run_study
 
-    out = check_out_path(args.out) if args.verify is None else args.out
+    out = args.out
+    study_dir = study_folder.absolute(args.study_dir or out.with_name(out.stem + ".study"))
+    if args.verify is None:
+        check_out_path(out, study_dir)
+        if study_dir.is_dir():             # in use by another oft tune: refuse before building
+            with study_folder.hold(study_dir):
+                pass
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
                    duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
                    sensor=sensor_from_args(args), adapt_friction=args.adapt_friction)
@@ -101,27 +128,40 @@ def _tune(args) -> int:
                           overrides=dict(parse_override(t) for t in args.space_override),
                           sampler=args.sampler,
                           torque_headroom=args.torque_headroom,
-                          error_margin=args.error_margin,
-                          study_dir=args.study_dir or out.with_name(out.stem + ".study"))
+                          error_margin=args.error_margin, study_dir=study_dir)
     print(f"oft tune: building {spec.robot} and {args.monte_carlo} Monte Carlo members …",
           file=sys.stderr, flush=True)
     task = prepare(request)
     if args.verify is not None:
         return _verify(task, args.verify)
-    result = run_study(task, progress=args.progress)
-    command = "oft " + shlex.join(getattr(args, "argv", None) or sys.argv[1:])
-    paths = write_outputs(result, out, command)
-    s = result.best.score
-    settle = ("not settled" if s["worst_settling_s"] is None
-              else f"{s['worst_settling_s']:.3f} s")
-    print(f"best of {result.trials} trials ({result.sampler}, {result.elapsed_s:.0f} s): worst "
-          f"of {args.monte_carlo} members settles in {settle}, final error "
-          f"{s['worst_final_error_rad']:.3e} rad, clipped "
-          f"{100 * s['worst_saturated_fraction']:.3f} %, peak torque "
-          f"({', '.join(f'{p:.2f}' for p in s['peak_torque_Nm'])}) N·m "
-          f"({100 * s['peak_torque_ratio']:.1f} % of the limit)")
-    print(f"preset {paths['preset']}, report {paths['report']}, figure {paths['figure']}")
-    return 0
+    with study_folder.hold(study_dir):
+        check_out_path(out, study_dir)
+        result = run_study(task, progress=args.progress)
+        s = result.best.score
+        settle = ("not settled" if s["worst_settling_s"] is None
+                  else f"{s['worst_settling_s']:.3f} s")
+        print(f"best of {result.trials} trials ({result.sampler}, {result.elapsed_s:.0f} s): "
+              f"worst of {args.monte_carlo} members settles in {settle}, final error "
+              f"{s['worst_final_error_rad']:.3e} rad, clipped "
+              f"{100 * s['worst_saturated_fraction']:.3f} %, peak torque "
+              f"({', '.join(f'{p:.2f}' for p in s['peak_torque_Nm'])}) N·m "
+              f"({100 * s['peak_torque_ratio']:.1f} % of the limit)"
+              + (f", {s['failed']} member(s) failed" if s["failed"] else ""))
+        ok = settled(result)
+        if not ok:
+            print("oft tune: no candidate settled on every member; what bound the search:\n"
+                  + "\n".join(f"  - {r}" for r in unsettled_reasons(result)), file=sys.stderr)
+            if not args.write_unsettled:
+                print(f"oft tune: nothing written (the study in {study_dir} resumes with more "
+                      f"--trials; --write-unsettled writes the best, marked settled = false)",
+                      file=sys.stderr)
+                return 1
+        command = "oft " + shlex.join(getattr(args, "argv", None) or sys.argv[1:])
+        paths = write_outputs(result, out, command)
+    print(f"preset {paths['preset']}"
+          + ("" if ok else " (NOT SETTLED: settled = false)")
+          + f", report {paths['report']}, figure {paths['figure']}")
+    return 0 if ok else 1
 
 
 def _verify(task, path: Path) -> int:

@@ -75,6 +75,11 @@ def check_owner(folder: Path, spec: ExperimentSpec, force: bool = False) -> None
 class ExperimentLock:
     """An exclusive, non-blocking ``flock`` on an experiment folder (a context manager)."""
 
+    BUSY = ("experiment folder {folder!r} is in use by another oft experiment (PID {pid}); "
+            "wait for it to finish or choose another --out folder")
+    UNWRITABLE = "cannot create the lock file {path!r}: {reason}"
+    """Messages (a subclass locks another kind of folder, e.g. an `oft tune` study)."""
+
     def __init__(self, folder: Path) -> None:
         self.path = Path(folder) / LOCK_NAME
         self.fd: int | None = None
@@ -83,8 +88,8 @@ class ExperimentLock:
         try:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
-            raise ConfigError(f"cannot create the lock file {str(self.path)!r}: "
-                              f"{exc.strerror}") from None
+            raise ConfigError(self.UNWRITABLE.format(path=str(self.path), reason=exc.strerror,
+                                                     folder=str(self.path.parent))) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -92,9 +97,8 @@ class ExperimentLock:
             os.close(fd)
             if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
                 raise ConfigError(f"cannot lock {str(self.path)!r}: {exc.strerror}") from None
-            raise ConfigError(f"experiment folder {str(self.path.parent)!r} is in use by "
-                              f"another oft experiment (PID {holder}); wait for it to finish "
-                              f"or choose another --out folder") from None
+            raise ConfigError(self.BUSY.format(folder=str(self.path.parent), pid=holder)) \
+                from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self.fd = fd

@@ -141,6 +141,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
+    warn_broken_conditions(getattr(controller, "gains", None), spec)
     return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                     options, peak, setup, plant)
 
@@ -207,18 +208,37 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
     return regressor, gains, theta
 
 
+def warn_broken_conditions(gains, spec: RunSpec) -> None:
+    """Log a warning for each condition of docs/theory.md §4 the OFT gains break (ξ < A/B,
+    B > σ), naming the bound: given by hand (``--gain``) or by a preset, before simulating."""
+    check = getattr(gains, "broken_conditions", None)
+    if check is None:
+        return
+    source = (f"preset file {spec.preset_file}" if spec.preset_file
+              else f"preset {spec.preset}") + (" with --gain overrides" if spec.gains else "")
+    for line in check():
+        log.warning("gains (%s): %s", source, line)
+
+
+def preset_context(spec: RunSpec, robot: Robot) -> dict:
+    """What a run is, as a preset's ``[tuned_for]`` records it (`PresetFile.mismatches`)."""
+    sensor = {k: v for k, v in spec.sensor.to_dict().items() if v is not None and k != "seed"}
+    return {"robot": spec.robot, "trajectory": spec.trajectory or (
+        "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
+        "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
+        "sensor": sensor, "adapt_friction": spec.adapt_friction}
+
+
 def preset_file_gains(spec: RunSpec, robot: Robot, regressor: Regressor):
     """The OFT gains of `spec.preset_file`; warns (log) when it was tuned for another task."""
     preset = load_preset_file(resolve_path(spec.preset_file))
     gains = preset_gains(preset)
     check_preset_sizes(preset, gains, robot, regressor, friction=bool(spec.adapt_friction))
-    sensor = {k: v for k, v in spec.sensor.to_dict().items() if v is not None and k != "seed"}
-    actual = {"robot": spec.robot, "trajectory": spec.trajectory or (
-        "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
-        "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
-        "sensor": sensor, "adapt_friction": spec.adapt_friction}
-    for line in preset.mismatches(actual):
+    for line in preset.mismatches(preset_context(spec, robot)):
         log.warning("preset %s: %s", preset.path, line)
+    if preset.extra.get("settled") is False:
+        log.warning("preset %s: written by oft tune --write-unsettled (its search found no "
+                    "candidate that settled on every member)", preset.path)
     return gains
 
 

@@ -1,22 +1,28 @@
-"""What `oft tune` writes next to each other: the preset file (atomically), a short Markdown
-report (``<out stem>.md``) and the convergence figure (``<out stem>_convergence.png``)."""
+"""What `oft tune` writes next to each other: the preset file, a short Markdown report
+(``<out stem>.md``) and the convergence figure (``<out stem>_convergence.png``) — as one unit,
+only over files oft wrote (`outputs`), the preset read back before it is written."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from ..results.atomic import write_file
-from ..controllers.preset_files import PresetFile
+from ..controllers.preset_files import PresetFile, preset_from_document
 from ..errors import ConfigError
+from ..toml_input import parse_toml
+from . import outputs
 
 
-def check_out_path(out: Path) -> Path:
-    """`out` must be a ``.toml`` file name in an existing folder (checked before any run)."""
+def check_out_path(out: Path, study: Path | None = None) -> Path:
+    """`out` must be a ``.toml`` file name in an existing folder, and, with the `study`
+    folder, none of its three files one that oft did not write (checked before any run)."""
     out = Path(out)
     if out.suffix != ".toml":
         raise ConfigError(f"--out {str(out)!r}: expected a preset file name ending in .toml")
     if out.is_dir() or not out.parent.is_dir():
         raise ConfigError(f"--out {str(out)!r}: expected a file name in an existing folder")
+    if study is not None:
+        outputs.check_targets(out, study)
     return out
 
 
@@ -39,16 +45,95 @@ def tuned_for(result) -> dict:
     return out
 
 
+def settled(result) -> bool:
+    """True when the best candidate settled on every member and none failed."""
+    s = result.best.score
+    return s["worst_settling_s"] is not None and not s["failed"]
+
+
+def unsettled_reasons(result) -> list[str]:
+    """What bound a search in which no candidate settled on every member: the stability
+    bound (members that diverged), clipping, the torque headroom, the duration, the budget —
+    each with its count over the complete trials and the option that moves it."""
+    req = result.task.request
+    duration, h = req.spec.duration, req.torque_headroom
+    scores, n = result.scores or [result.best.score], result.trials
+    failed = sum(1 for s in scores if s["failed"])
+    clipped = sum(1 for s in scores if not s["failed"] and s["worst_saturated_fraction"] > 0)
+    band = sum(1 for s in scores if not s["failed"] and s["worst_saturated_fraction"] == 0
+               and h > 0 and s["peak_torque_ratio"] > 1 - h)
+    out = []
+    if failed:
+        rate = req.spec.sensor.sample_rate_hz
+        out.append(f"the stability bound: {failed} of {n} trials diverged or failed on some "
+                   f"member (gains too fast for "
+                   + (f"the {rate:g} Hz sampled loop; a higher --sample-rate or narrower "
+                      f"--space-override cap_omega,filter_pole help" if rate
+                      else "the step --dt; a smaller --dt helps") + ")")
+    if clipped:
+        out.append(f"clipping: {clipped} of {n} trials clipped a torque on some member (the "
+                   f"limits leave too little margin over the trajectory's torque: a slower "
+                   f"trajectory or higher --torque-limit)")
+    if band:
+        out.append(f"the torque headroom: {band} of {n} trials commanded more than "
+                   f"{100 * (1 - h):.0f} % of a limit (--torque-headroom {h:g}; 0 counts only "
+                   f"clipping)")
+    if duration <= 2.0 + 1e-9:
+        out.append(f"the duration: a run of {duration:g} s settles only if its error stays "
+                   f"below 1e-3 rad for the final 2 s, i.e. all of it: a longer --duration")
+    best = result.best.score
+    out.append(f"the budget: {n} trials (--trials) of {req.monte_carlo} members; the best, "
+               f"trial {result.best.number}, ends at a worst final error of "
+               f"{best['worst_final_error_rad']:.3e} rad (settled means below 1e-3 rad)")
+    return out
+
+
 def preset_file(result, name: str, command: str) -> PresetFile:
-    """The preset of the best candidate."""
+    """The preset of the best candidate (``[preset] settled = false`` when it did not
+    settle on every member)."""
     s = result.best.score
     settle = ("never settled" if s["worst_settling_s"] is None
               else f"settles below 1e-3 rad in ≤ {s['worst_settling_s']:.3f} s")
     description = (f"oft tune: worst of {result.task.request.monte_carlo} Monte Carlo members "
                    f"{settle}, final error ≤ {s['worst_final_error_rad']:.2e} rad, "
                    f"{'never clipped' if s['worst_saturated_fraction'] == 0 else 'CLIPPED'}")
-    return PresetFile(name=name, controller="adaptive_oft", gains=result.best.gains.to_dict(),
-                      tuned_for=tuned_for(result), description=description, command=command)
+    if s["failed"]:
+        description += f", {s['failed']} member(s) FAILED (diverged)"
+    if not settled(result):
+        description = "NOT SETTLED (written with --write-unsettled): " + description
+    extra = {"written_by": "oft tune", "trials": result.trials}
+    if not settled(result):
+        extra["settled"] = False
+    record = {k: _text(v) for k, v in tuned_for(result).items()}
+    return PresetFile(name=_text(name), controller="adaptive_oft",
+                      gains=result.best.gains.to_dict(), tuned_for=record,
+                      description=description, command=_text(command), extra=extra)
+
+
+def _text(value):
+    """A string as a preset can hold it: a lone surrogate (a file name that is not UTF-8)
+    becomes the text ``\\udcXX``; other values unchanged."""
+    if isinstance(value, str):
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
+    return value
+
+
+def round_trip(preset: PresetFile, out: Path) -> bytes:
+    """The preset's file bytes, once the reader (`preset_from_document`) reads back exactly
+    what is meant (else `ConfigError`, and nothing is written)."""
+    text = preset.to_toml()
+    try:
+        back = preset_from_document(parse_toml(text, str(out)), out)
+    except ConfigError as exc:
+        raise ConfigError(f"the preset would not read back ({exc}); nothing written",
+                          where=str(out)) from None
+    for field in ("name", "controller", "description", "command", "gains", "tuned_for",
+                  "extra"):
+        want, got = getattr(preset, field), getattr(back, field)
+        if json.dumps(want, sort_keys=True) != json.dumps(got, sort_keys=True):
+            raise ConfigError(f"the preset would not read back: [{field}] reads as {got!r}, "
+                              f"not {want!r}; nothing written", where=str(out))
+    return text.encode("utf-8")
 
 
 def _figures(c) -> list[str]:
@@ -71,8 +156,11 @@ def _value(c) -> float:
 def markdown(result, preset: PresetFile, figure: str | None) -> str:
     """The report text."""
     req = result.task.request
-    lines = [f"# oft tune: {preset.name}", "", f"Command: `{preset.command}`", "",
-             f"{result.trials} trials ({result.task.request.batch} per batch, sampler "
+    lines = [f"# oft tune: {preset.name}", "", f"Command: `{preset.command}`", ""]
+    if not settled(result):
+        lines += ["**Not settled**: no candidate settled on every member (written with "
+                  "`--write-unsettled`).", ""]
+    lines += [f"{result.trials} trials ({result.task.request.batch} per batch, sampler "
              f"{result.sampler}), each judged by the worst of {req.monte_carlo} Monte Carlo "
              f"members (±10 % plant parameters, noise seeds, initial offsets), commanded "
              f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit and worst "
@@ -92,8 +180,9 @@ def markdown(result, preset: PresetFile, figure: str | None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def convergence_figure(history: list[float], path: Path, duration: float) -> Path:
-    """Best-so-far objective vs trial as a PNG (matplotlib imported here, Agg backend)."""
+def convergence_figure(history: list[float], duration: float) -> bytes:
+    """Best-so-far objective vs trial as PNG bytes (matplotlib imported here, Agg backend);
+    the title names the trial count (the study state it belongs to)."""
     import io
 
     import matplotlib
@@ -107,24 +196,29 @@ def convergence_figure(history: list[float], path: Path, duration: float) -> Pat
             fontsize=8, color="0.4")
     ax.set_xlabel("trial")
     ax.set_ylabel("best objective so far")
-    ax.set_title(f"oft tune: worst-case settling time, s (best {history[-1]:.3g})",
-                 fontsize=10)
+    ax.set_title(f"oft tune, {len(history)} trials: worst-case settling time, s (best "
+                 f"{history[-1]:.3g})", fontsize=10)
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": "oft_control (oft tune)"})
     plt.close(fig)
-    return write_file(path, buf.getvalue(), ConfigError)
+    return buf.getvalue()
 
 
 def write_outputs(result, out: Path, command: str) -> dict[str, Path]:
-    """Write the preset (atomically), the figure and the report; returns their paths."""
+    """Write the preset, the report and the figure as one unit (`outputs.write_unit`), only
+    over files oft wrote; returns their paths."""
+    from . import study_folder
+
     out = check_out_path(out)
-    figure = out.with_name(out.stem + "_convergence.png")
-    convergence_figure(result.history, figure, result.task.request.spec.duration)
+    paths = outputs.targets(out)
     preset = preset_file(result, out.stem, command)
-    report = out.with_suffix(".md")
-    write_file(report, markdown(result, preset, figure.name).encode(), ConfigError)
-    write_file(out, preset.to_toml().encode(), ConfigError)
-    return {"preset": out, "report": report, "figure": figure}
+    contents = {"figure": convergence_figure(result.history, result.task.request.spec.duration),
+                "report": markdown(result, preset, paths["figure"].name).encode("utf-8",
+                                                                                "replace"),
+                "preset": round_trip(preset, out)}
+    with study_folder.hold(result.task.request.study_dir) as study:
+        written = outputs.write_unit(out, study, contents, result.trials)
+    return {name: Path(out).with_name(p.name) for name, p in written.items()}

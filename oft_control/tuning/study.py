@@ -7,9 +7,13 @@ from the sampler (CMA-ES, one generation per batch; TPE when the budget is under
 batches or the ``cmaes`` package is missing), simulated on the Monte Carlo members
 (`objective.Evaluator`) and told their worst-case score (`objective.score`).
 
-The study lives in an Optuna journal file in `study_dir`: a killed ``oft tune`` started again
-with the same arguments continues where it stopped (trials left running are marked failed and
-asked again) until `trials` trials are complete; a study of another task is refused.
+The study lives in an Optuna journal file in `study_dir` (`study_folder`: locked for one
+process, repaired after a kill, never a file oft did not create): a killed ``oft tune``
+started again with the same arguments continues where it stopped (trials left running are
+marked failed and asked again) until `trials` trials are complete; a study of another task is
+refused, naming what differs. The task's fingerprint is derived from every `RunSpec` field and
+every `TuneRequest` field but `RESUMABLE`, with each file the task reads (robot URDF and
+meshes, plant URDF, preset file) by its contents' digest, not its path.
 """
 
 from __future__ import annotations
@@ -18,21 +22,25 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, check_seed
 from ..experiments.run_spec import RunSpec, build_run
+from . import study_folder
+from .limits import check_sizes
 from .monte_carlo import monte_carlo_members
 from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score
 from .space import GainContext, SearchSpace
 
 log = logging.getLogger(__name__)
 
-STUDY_NAME = "oft-tune"
-JOURNAL_FILE = "journal.log"
+STUDY_NAME = study_folder.STUDY_NAME
+JOURNAL_FILE = study_folder.JOURNAL_FILE
+RESUMABLE = ("trials", "workers", "study_dir", "sampler")
+"""`TuneRequest` fields a resume may change (the sampler is the study's own)."""
 CMA_MIN_BATCHES = 3
 """Below this many batches the budget is too small for CMA-ES: TPE is used."""
 
@@ -71,16 +79,65 @@ class TuneRequest:
     error_margin: float = ERROR_MARGIN
 
     def fingerprint(self) -> dict:
-        """What must match for a study to be resumed."""
-        spec = self.spec.to_dict()
-        keep = ("robot", "trajectory", "duration", "dt", "torque_limit", "theta0_scale",
-                "sensor", "adapt_friction", "home", "amplitude")
-        return {"task": {k: spec[k] for k in keep}, "monte_carlo": self.monte_carlo,
-                "seed": self.seed, "batch": self.batch, "torque_headroom": self.torque_headroom,
-                "error_margin": self.error_margin,
-                "overrides": {k: list(v) for k, v in sorted(self.overrides.items())},
-                "space": SearchSpace.default(bool(self.spec.adapt_friction),
-                                             self.overrides).names}
+        """What must match for a study to be resumed: every `RunSpec` field (files by their
+        contents, `file_digests`), every field of this request but `RESUMABLE`, the space."""
+        own = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in RESUMABLE + ("spec", "overrides")}
+        from ..experiments.inputs import looks_like_path
+
+        task = self.spec.to_dict()
+        if looks_like_path(task["robot"]):       # a file: its contents are in "files"
+            task["robot"] = "<file>"
+        if task["preset_file"] is not None:
+            task["preset_file"] = "<file>"
+        if task["plant"].get("urdf") is not None:
+            task["plant"]["urdf"] = "<file>"
+        return json.loads(json.dumps({
+            "task": task, "files": file_digests(self.spec), **own,
+            "overrides": {k: list(v) for k, v in sorted(self.overrides.items())},
+            "space": SearchSpace.default(bool(self.spec.adapt_friction),
+                                         self.overrides).names}))
+
+
+def file_digests(spec: RunSpec) -> dict:
+    """The digests of the files a task reads: the robot's URDF and meshes, the plant's URDF,
+    a preset file (None where the spec names no file)."""
+    from ..experiments.inputs import run_inputs
+    from ..results.provenance import robot_files_digest
+
+    def digest(path) -> str | None:
+        if path is None:
+            return None
+        try:
+            return robot_files_digest(path, ())
+        except (OSError, ValueError, SyntaxError) as exc:
+            raise ConfigError(f"cannot read {str(path)!r} to take its digest: {exc}") from None
+
+    urdf = spec.plant.urdf if spec.plant is not None else None
+    return {"robot": run_inputs(spec.robot)["robot_files_digest"], "plant_urdf": digest(urdf),
+            "preset_file": None if spec.preset_file is None else _file_sha(spec.preset_file)}
+
+
+def _file_sha(path) -> str:
+    import hashlib
+
+    from ..toml_input import read_regular_file
+    return hashlib.sha256(read_regular_file(path, "preset file")).hexdigest()
+
+
+def differences(old, new, prefix: str = "") -> list[str]:
+    """'key: study X, now Y' for every leaf where two fingerprints differ (dotted keys)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for k in sorted(set(old) | set(new), key=str):
+            out += differences(old.get(k), new.get(k), f"{prefix}{k}.")
+        return out
+    if old == new:
+        return []
+    key = prefix[:-1]
+    if key.startswith("files."):
+        return [f"{key}: the file's contents changed (digest {str(old)[:12]} → {str(new)[:12]})"]
+    return [f"{key}: study {json.dumps(old)}, now {json.dumps(new)}"]
 
 
 @dataclass
@@ -115,6 +172,8 @@ class TuneResult:
     sampler: str
     trials: int
     task: Task
+    scores: list = field(default_factory=list)
+    """Every complete trial's score (`Score.to_dict`), in trial order."""
 
 
 def prepare(request: TuneRequest) -> Task:
@@ -128,6 +187,8 @@ def prepare(request: TuneRequest) -> Task:
         raise ConfigError(f"monte carlo size {request.monte_carlo!r}: expected a whole number "
                           f"≥ 1 (members per candidate; 8–20 is typical)",
                           value=request.monte_carlo)
+    check_sizes(request.trials, request.batch, request.monte_carlo)
+    check_seed(request.seed, "seed (--seed)")
     if not 0 <= request.torque_headroom < 1:
         raise ConfigError(f"torque headroom {request.torque_headroom!r}: expected a fraction "
                           f"in [0, 1) (0.1: commanded torques above 90 % of the limit are "
@@ -204,32 +265,28 @@ def _sampler(request: TuneRequest, space: SearchSpace):
 
 
 def open_study(request: TuneRequest, space: SearchSpace):
-    """(sampler name, the Optuna study in `request.study_dir`), new or resumed."""
+    """(sampler name, the Optuna study in `request.study_dir`), new or resumed; the caller
+    holds the study folder (`study_folder.hold`)."""
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
-    folder = Path(request.study_dir)
-    if folder.exists() and not folder.is_dir():
-        raise ConfigError(f"study folder {str(folder)!r} exists and is not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"study folder {str(folder)!r} cannot be created: "
-                          f"{exc.strerror or exc}") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(folder / JOURNAL_FILE)))
-    fingerprint = json.loads(json.dumps(request.fingerprint()))
-    existing = STUDY_NAME in optuna.get_all_study_names(storage)
+    storage = study_folder.storage(request.study_dir)
+    fingerprint = request.fingerprint()
+    try:
+        existing = STUDY_NAME in optuna.get_all_study_names(storage)
+        if existing:
+            study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
+    except study_folder.REPLAY_ERRORS as exc:
+        raise study_folder.replay_error(request.study_dir, exc) from None
     if existing:
-        study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
         old = study.user_attrs.get("fingerprint") or {}
         if old != fingerprint:
-            diff = sorted(k for k in set(old) | set(fingerprint)
-                          if old.get(k) != fingerprint.get(k))
-            raise ConfigError(f"the folder holds a study of another task (differs in {diff}); "
-                              f"use another --study-dir or the same arguments",
-                              where=str(folder))
+            diff = differences(old, fingerprint)
+            raise ConfigError(f"the folder holds a study of another task; resumed with other "
+                              f"options: {'; '.join(diff[:8])}"
+                              f"{f' (and {len(diff) - 8} more)' if len(diff) > 8 else ''}; "
+                              f"use another --study-dir (or --out) or the study's options",
+                              where=str(request.study_dir))
         request = replace(request, sampler=study.user_attrs.get("sampler", request.sampler))
     sampler_name, sampler = _sampler(request, space)
     if existing:
@@ -249,7 +306,14 @@ def run_study(task: Task, on_batch: Callable[[int, float], None] | None = None,
     """Run (or resume) the study until `task.request.trials` trials are complete.
 
     `on_batch(completed, best)` is called after each batch (a hook for progress and tests).
+    The study folder is held (`study_folder.hold`) for the whole run.
     """
+    with study_folder.hold(task.request.study_dir):
+        return _run_held(task, on_batch, progress)
+
+
+def _run_held(task: Task, on_batch, progress) -> TuneResult:
+    """`run_study` with the study folder held."""
     from optuna.trial import TrialState
 
     from .progress import TuneProgress
@@ -314,4 +378,5 @@ def collect(task: Task, study, sampler_name: str, elapsed: float) -> TuneResult:
                          dict(t.user_attrs["score"]))
 
     return TuneResult(candidate(ranked[0]), candidate(ranked[1]) if len(ranked) > 1 else None,
-                      [float(h) for h in history], elapsed, sampler_name, len(complete), task)
+                      [float(h) for h in history], elapsed, sampler_name, len(complete), task,
+                      [dict(t.user_attrs["score"]) for t in complete])

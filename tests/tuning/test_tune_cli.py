@@ -14,14 +14,14 @@ from oft_control.experiments.spec import expand_runs, load_experiment
 
 TUNE = ["tune", "two_link", "--trials", "2", "--batch", "2", "--monte-carlo", "2",
         "--duration", "2", "--sample-rate", "1000", "--encoder-counts", "65536",
-        "--noise-std", "1e-4", "--no-progress"]
+        "--noise-std", "1e-4", "--no-progress", "--write-unsettled"]
 
 
 @pytest.fixture(scope="module")
 def tuned(tmp_path_factory):
     out = tmp_path_factory.mktemp("tune") / "p.toml"
     argv = [*TUNE, "--out", str(out)]
-    assert main(argv) == 0
+    assert main(argv) == 1            # 2 trials of 2 s do not settle: written as asked
     return out, argv
 
 
@@ -51,18 +51,20 @@ def _run(args, capsys, caplog):
 
 
 def test_run_with_the_preset_warns_only_on_another_task(tuned, tmp_path, capsys, caplog):
-    """Used as tuned: no warning, the file's gains in the run; with θ̂(0) = 0.8 θ and no
-    sensor: a warning naming theta0_scale and sensor."""
+    """Used as tuned: only the warning that it was written unsettled, the file's gains in the
+    run; at `oft run`'s default θ̂(0) = 0.8 θ (closer to θ than the tuned 0: no θ̂(0)
+    warning, the one convention) and without the sensor: a warning naming the sensor only."""
     out, _ = tuned
+    unsettled = "written by oft tune --write-unsettled"
     same = ["--preset-file", str(out), "--theta0-scale", "0", "--sample-rate", "1000",
             "--encoder-counts", "65536", "--noise-std", "1e-4"]
     code, _, warnings = _run([*same, "--out", str(tmp_path / "a")], capsys, caplog)
-    assert code == 0 and warnings == []
+    assert code == 0 and len(warnings) == 1 and unsettled in warnings[0]
     code, _, warnings = _run(["--preset-file", str(out), "--out", str(tmp_path / "b")], capsys,
                              caplog)
     assert code == 0
-    text = " ".join(warnings)
-    assert "theta0_scale: tuned for 0.0, used with 0.8" in text and "sensor: tuned for" in text
+    text = " ".join(w for w in warnings if unsettled not in w)
+    assert "sensor: tuned for" in text and "theta0_scale" not in text
 
 
 def test_preset_of_another_robot_is_refused(tmp_path, capsys):
@@ -150,7 +152,7 @@ def test_friction_preset_carries_its_friction_gains(tmp_path, capsys):
     """--adapt-friction viscous+coulomb adds 2 columns per joint: Γ has 5 + 4 = 9 values and
     gamma_friction is searched; the preset runs with the same terms and is refused without."""
     out = tmp_path / "f.toml"
-    assert main([*TUNE, "--adapt-friction", "viscous+coulomb", "--out", str(out)]) == 0
+    assert main([*TUNE, "--adapt-friction", "viscous+coulomb", "--out", str(out)]) == 1
     preset = load_preset_file(out)
     assert len(preset.gains["adaptation_gain"]) == 9
     assert preset.tuned_for["adapt_friction"] == "viscous+coulomb"

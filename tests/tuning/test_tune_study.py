@@ -6,7 +6,7 @@ import pytest
 from oft_control.errors import ConfigError, OftError
 from oft_control.experiments.run_spec import RunSpec
 from oft_control.simulation import SensorModel
-from oft_control.tuning import objective
+from oft_control.tuning import objective, study_folder
 from oft_control.tuning.study import TuneRequest, open_study, prepare, run_study
 
 SPEC = RunSpec(theta0_scale=0.0, duration=2.0, sensor=SensorModel(1000.0, 65536, 1e-4))
@@ -36,7 +36,8 @@ def test_interrupted_study_resumes_to_the_same_total(tmp_path):
     try:
         with pytest.raises(KeyboardInterrupt):
             run_study(task, on_batch=stop, progress=False)
-        first = open_study(task.request, task.space)[1]
+        with study_folder.hold(task.request.study_dir):
+            first = open_study(task.request, task.space)[1]
         values = [t.value for t in first.trials if t.value is not None]
         assert len(values) == 2
         result = run_study(prepare(_request(tmp_path)), progress=False)
@@ -44,7 +45,8 @@ def test_interrupted_study_resumes_to_the_same_total(tmp_path):
         objective.Evaluator.scores = real
     assert evaluated == [2, 2]
     assert result.trials == 4 and len(result.history) == 4
-    study = open_study(task.request, task.space)[1]
+    with study_folder.hold(task.request.study_dir):
+        study = open_study(task.request, task.space)[1]
     assert [t.value for t in study.trials[:2]] == values
     assert result.history == sorted(result.history, reverse=True)   # best so far never rises
 
@@ -52,7 +54,8 @@ def test_interrupted_study_resumes_to_the_same_total(tmp_path):
 def test_study_of_another_task_is_refused(tmp_path):
     run_study(prepare(_request(tmp_path, trials=2)), progress=False)
     other = _request(tmp_path, trials=2, monte_carlo=3)
-    with pytest.raises(ConfigError, match=r"study of another task \(differs in \['monte_carlo'\]"):
+    with pytest.raises(ConfigError, match=r"study of another task; resumed with other options: "
+                                          r"monte_carlo: study 2, now 3; use another"):
         run_study(prepare(other), progress=False)
 
 
@@ -90,7 +93,7 @@ def test_killed_tune_resumes_to_the_same_total(tmp_path):
     root = Path(__file__).resolve().parents[2]
     argv = [sys.executable, "-m", "oft_control.cli", "tune", "two_link", "--trials", "40",
             "--batch", "2", "--monte-carlo", "2", "--duration", "2", "--no-progress",
-            "--out", str(tmp_path / "p.toml")]
+            "--write-unsettled", "--out", str(tmp_path / "p.toml")]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root)] + sys.path)}
     journal = tmp_path / "p.study" / "journal.log"
 
@@ -112,7 +115,7 @@ def test_killed_tune_resumes_to_the_same_total(tmp_path):
     before = complete()
     assert 2 <= len(before) < 40 and not (tmp_path / "p.toml").exists()
     done = subprocess.run(argv, check=False, env=env, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode in (0, 1) and "Traceback" not in done.stderr, done.stderr
     after = complete()
     assert len(after) == 40 and set(before) <= set(after)
     assert (tmp_path / "p.toml").exists()
