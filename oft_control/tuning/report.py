@@ -79,8 +79,8 @@ def unsettled_reasons(result) -> list[str]:
                    f"{100 * (1 - h):.0f} % of a limit (--torque-headroom {h:g}; 0 counts only "
                    f"clipping)")
     if duration <= 2.0 + 1e-9:
-        out.append(f"the duration: a run of {duration:g} s settles only if its error stays "
-                   f"below 1e-3 rad for the final 2 s, i.e. all of it: a longer --duration")
+        out.append(f"the duration: a run of {duration:g} s (≤ 2 s) settles only if its error "
+                   f"stays below 1e-3 rad all along: a longer --duration")
     best = result.best.score
     out.append(f"the budget: {n} trials (--trials) of {req.monte_carlo} members; the best, "
                f"trial {result.best.number}, ends at a worst final error of "

@@ -293,3 +293,61 @@ def test_a_resume_of_another_arm_file_is_refused_naming_the_file(tmp_path, no_si
     with pytest.raises(ConfigError, match="resumed with other options: files.robot: the "
                                           "file's contents changed"):
         run_study(task, progress=False)
+
+
+# --- an unsettled search, warnings of --verify and --gain ------------------------------------
+
+def test_an_unsettled_search_exits_1_names_its_bounds_and_writes_nothing(tmp_path, capsys):
+    """2 trials of 1 s cannot settle: exit 1, the reasons (the duration, the budget), no
+    preset, report or figure; the study stays for a resume."""
+    code = main([*TINY, "--out", str(tmp_path / "p.toml")])
+    err = capsys.readouterr().err
+    assert code == 1 and "no candidate settled on every member" in err
+    assert "the duration: a run of 1 s" in err and "the budget: 2 trials" in err
+    assert "nothing written" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.study"]
+
+
+def test_a_settled_search_writes_a_preset_without_the_unsettled_mark(tmp_path, capsys,
+                                                                     monkeypatch):
+    """With every member settled (the score stubbed to a settled one): exit 0, the preset
+    records written_by and the trial count, no `settled` key, and `oft run` reads it."""
+    from oft_control.controllers import load_preset_file
+
+    def settled_score(metrics, duration, headroom, margin):
+        return objective.Score(0.5, 0.5, 1e-4, None, [1.0, 1.0], 0.1, 0.0, 0)
+    monkeypatch.setattr(objective, "score", settled_score)
+    out = tmp_path / "p.toml"
+    assert main([*TINY, "--out", str(out)]) == 0
+    preset = load_preset_file(out)
+    assert preset.extra == {"written_by": "oft tune", "trials": 2}
+    assert "NOT SETTLED" not in preset.description
+    assert main([*TINY, "--trials", "4", "--out", str(out)]) == 0       # its own: replaced
+    assert load_preset_file(out).extra["trials"] == 4
+
+
+def _preset(path, robot, xi=0.2):
+    path.write_text(f'[preset]\nname = "x"\ncontroller = "adaptive_oft"\n\n[tuned_for]\n'
+                    f'robot = "{robot}"\n\n[gains]\nk_damping = 20.0\nk_stiffness = 20.0\n'
+                    f'sigma = 10.0\nfilter_pole = 30.0\nfilter_gain = 90.0\n'
+                    f'adaptation_gain = 10.0\nxi = {xi}\n')
+    return path
+
+
+def test_verify_warns_about_another_robot_and_the_xi_bound(tmp_path, capsys, caplog):
+    """A scalar preset tuned for ur5 verified on two_link: the same robot warning as
+    `oft run`; ξ = 0.5 ≥ A/B = 1/3: a warning naming the bound."""
+    import logging
+
+    path = _preset(tmp_path / "ur5.toml", "ur5", xi=0.5)
+    with caplog.at_level(logging.WARNING):
+        main([*TINY, "--verify", str(path)])
+    text = " ".join(r.getMessage() for r in caplog.records)
+    assert "robot: tuned for 'ur5', used with 'two_link'" in text
+    assert "xi = 0.5 is not below min A/B = 0.3333" in text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert main(["run", "--duration", "0.2", "--no-plots", "--gain", "xi=0.5",
+                     "--out", str(tmp_path / "r")]) == 0
+    assert any("xi = 0.5 is not below min A/B = 0.3333" in r.getMessage()
+               and "--gain" in r.getMessage() for r in caplog.records)
