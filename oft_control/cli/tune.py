@@ -117,9 +117,10 @@ def _tune(args) -> int:
     study_dir = study_folder.absolute(args.study_dir or out.with_name(out.stem + ".study"))
     if args.verify is None:
         check_out_path(out, study_dir)
-        if study_dir.is_dir():             # in use by another oft tune: refuse before building
+        if study_dir.is_dir():    # in use by another oft tune: refused before building
+            from ..tuning.outputs import finish_pending
             with study_folder.hold(study_dir):
-                pass
+                finish_pending(out, study_dir)      # a unit a kill left half renamed
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
                    duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
                    sensor=sensor_from_args(args), adapt_friction=args.adapt_friction)

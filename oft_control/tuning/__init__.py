@@ -1,7 +1,9 @@
 """`oft tune`: gains of the adaptive OFT for one task by a batched, Monte Carlo-robust Optuna
 search (`space` what is searched and which conditions hold, `monte_carlo` the members a
 candidate is judged on, `objective` its score and the batched simulation, `study` the
-resumable search, `report` the preset file, report and figure it writes)."""
+resumable search, `study_folder` its locked, self-repairing journal, `limits` the bounds on its
+size, `report` the preset file, report and figure it writes, `outputs` how they are written:
+one unit, only over files oft wrote)."""
 
 from .._lazy import attach
 

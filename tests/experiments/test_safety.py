@@ -353,4 +353,4 @@ def test_binary_and_unreadable_experiment_files_are_one_clear_line(tmp_path, cap
     folder.mkdir()
     assert main(["experiment", str(folder), "--list"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "cannot be read: Is a directory" in err
+    assert err.count("\n") == 1 and "is a folder, not a regular file" in err
