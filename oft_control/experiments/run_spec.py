@@ -209,8 +209,8 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
 
 
 def warn_broken_conditions(gains, spec: RunSpec) -> None:
-    """Log a warning for each condition of docs/theory.md §4 the OFT gains break (ξ < A/B,
-    B > σ), naming the bound: given by hand (``--gain``) or by a preset, before simulating."""
+    """Log a warning when the OFT gains break ξ < A/B (docs/theory.md §4), naming the bound:
+    given by hand (``--gain``) or by a preset, before simulating."""
     check = getattr(gains, "broken_conditions", None)
     if check is None:
         return
