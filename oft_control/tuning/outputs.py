@@ -115,7 +115,11 @@ def finish_pending(out: Path, study: Path) -> None:
     for target, info in pending.items():
         tmp = Path(target).parent / str(info.get("tmp", ""))
         if info.get("tmp") and _sha(tmp) == info.get("sha256"):
-            os.replace(tmp, target)
+            try:
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise ConfigError(f"cannot finish writing {target!r} (a kill left it half "
+                                  f"written): {exc.strerror or exc}") from None
             moved.append(target)
     for target, info in pending.items():
         digest = _sha(Path(target))

@@ -143,7 +143,7 @@ def check_journal(folder: Path) -> None:
                               f"the folder away to start a new study, or give another "
                               f"--study-dir", where=str(folder))
         entries.append(entry)
-    ours = _is_ours(folder)
+    ours = _is_ours(folder) or not data        # an empty file holds nothing to lose
     if not ours and not (entries and entries[0].get("op_code") == 0
                          and entries[0].get("study_name") == STUDY_NAME):
         raise ConfigError(f"holds a {JOURNAL_FILE} that oft did not create (no {MARKER}, and "
