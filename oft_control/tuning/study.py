@@ -280,6 +280,11 @@ def open_study(request: TuneRequest, space: SearchSpace):
         raise study_folder.replay_error(request.study_dir, exc) from None
     if existing:
         old = study.user_attrs.get("fingerprint") or {}
+        if old != fingerprint and "files" not in old:
+            raise ConfigError("the folder holds a study made by an earlier oft_control (its "
+                              "fingerprint does not cover the task's files); it cannot be "
+                              "resumed safely: use another --study-dir (or --out), or move it "
+                              "away", where=str(request.study_dir))
         if old != fingerprint:
             diff = differences(old, fingerprint)
             raise ConfigError(f"the folder holds a study of another task; resumed with other "

@@ -351,3 +351,31 @@ def test_verify_warns_about_another_robot_and_the_xi_bound(tmp_path, capsys, cap
                      "--out", str(tmp_path / "r")]) == 0
     assert any("xi = 0.5 is not below min A/B = 0.3333" in r.getMessage()
                and "--gain" in r.getMessage() for r in caplog.records)
+
+
+def test_a_preset_the_reader_would_refuse_is_never_written(tmp_path):
+    """round_trip reads the text back with the preset reader: a value it refuses stops the
+    write naming the key, and no file appears."""
+    from oft_control.controllers.preset_files import PresetFile
+    from oft_control.tuning.report import round_trip
+
+    bad = PresetFile("p", "adaptive_oft", {"xi": 0.2}, tuned_for={"robot": 5})
+    with pytest.raises(ConfigError, match="would not read back.*tuned_for.robot = 5"):
+        round_trip(bad, tmp_path / "p.toml")
+    good = PresetFile("p", "adaptive_oft", {"xi": 0.2}, tuned_for={"robot": "we\x1bird.urdf"},
+                      extra={"written_by": "oft tune", "trials": 2, "settled": False})
+    assert b"we\\u001bird.urdf" in round_trip(good, tmp_path / "p.toml")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_study_of_an_earlier_version_is_refused_not_mixed(tmp_path, no_simulation):
+    """A fingerprint without file digests (oft_control ≤ 0.2) cannot vouch for the arm."""
+    from oft_control.tuning import study as study_module
+    request = _request(tmp_path)
+    task = prepare(request)
+    with study_folder.hold(request.study_dir):
+        study = study_module.open_study(request, task.space)[1]
+        old = {k: v for k, v in request.fingerprint().items() if k != "files"}
+        study.set_user_attr("fingerprint", old)
+    with pytest.raises(ConfigError, match="made by an earlier oft_control"):
+        run_study(task, progress=False)

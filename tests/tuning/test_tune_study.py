@@ -93,7 +93,7 @@ def test_killed_tune_resumes_to_the_same_total(tmp_path):
     root = Path(__file__).resolve().parents[2]
     argv = [sys.executable, "-m", "oft_control.cli", "tune", "two_link", "--trials", "40",
             "--batch", "2", "--monte-carlo", "2", "--duration", "2", "--no-progress",
-            "--write-unsettled", "--out", str(tmp_path / "p.toml")]
+            "--write-unsettled", "--out", "p.toml"]            # relative, as by default
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root)] + sys.path)}
     journal = tmp_path / "p.study" / "journal.log"
 
@@ -106,19 +106,23 @@ def test_killed_tune_resumes_to_the_same_total(tmp_path):
         study = optuna.load_study(study_name="oft-tune", storage=storage)
         return [(t.number, t.value) for t in study.get_trials(states=(TrialState.COMPLETE,))]
 
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(argv, env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while len(complete()) < 2 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    assert not Path(f"/proc/{proc.pid}").exists()
     before = complete()
     assert 2 <= len(before) < 40 and not (tmp_path / "p.toml").exists()
-    done = subprocess.run(argv, check=False, env=env, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(argv, check=False, env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
     assert done.returncode in (0, 1) and "Traceback" not in done.stderr, done.stderr
     after = complete()
     assert len(after) == 40 and set(before) <= set(after)
     assert (tmp_path / "p.toml").exists()
+    assert not os.path.lexists(tmp_path / "p.study" / "journal.log.lock")
 
 
 def test_cmaes_sampler_without_the_package_is_refused(tmp_path, monkeypatch):
