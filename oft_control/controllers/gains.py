@@ -141,3 +141,20 @@ class OFTGains(GainSet):
     filter_gain: object = joint_gain("B")
     adaptation_gain: object = parameter_gain("Γ")
     xi: object = scalar_gain("ξ")
+
+    def broken_conditions(self) -> list[str]:
+        """The condition of docs/theory.md §4 on the update gain that these gains break,
+        ξ < min A_i/B_i, with its bound and what to change (B > σ is not checked: the paper's
+        ``seed`` preset has B = σ)."""
+        import numpy as np
+
+        a = np.atleast_1d(np.asarray(self.filter_pole, float))
+        b = np.atleast_1d(np.asarray(self.filter_gain, float))
+        xi = float(np.asarray(self.xi, float).ravel()[0])
+        out = []
+        bound = float(np.min(a / b)) if a.size and b.size else float("inf")
+        if xi >= bound:
+            out.append(f"xi = {xi:.4g} is not below min A/B = {bound:.4g} (the update law's "
+                       f"condition ξ < A/B, docs/theory.md §4): lower xi below {bound:.4g} or "
+                       f"raise filter_pole/filter_gain")
+        return out
