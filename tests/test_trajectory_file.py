@@ -204,7 +204,7 @@ def test_an_edited_trajectory_file_is_another_tuning_task(tmp_path):
     path.write_text("t,q_joint1,q_joint2\n0,1.0,0.5\n1,1.1,0.5\n")
     request = TuneRequest(RunSpec(trajectory=str(path)), trials=1, study_dir=tmp_path / "s")
     before = request.fingerprint()
-    assert before["task"]["trajectory_files"] == trajectory_file_digests(path)
+    assert before["files"]["trajectory"] == trajectory_file_digests(path)
     path.write_text("t,q_joint1,q_joint2\n0,1.0,0.5\n1,1.2,0.5\n")
     assert request.fingerprint() != before
 

@@ -12,7 +12,6 @@ from .args import (
     add_robot_arguments,
     add_sensor_arguments,
     bounded_int,
-    float_list,
     non_negative_float,
     non_negative_int,
     positive_float,

@@ -261,7 +261,9 @@ def test_the_fingerprint_covers_every_runspec_field_and_file_contents(tmp_path):
                "gains": {"xi": 0.1}, "sensor": SensorModel(500.0),
                "plant": dataclasses.replace(base.plant, friction="cicese_two_link"),
                "adapt_friction": "viscous", "coulomb_smoothing": 0.02,
-               "preset_file": str(ROOT / "oft_control" / "presets" / "seed.toml")}
+               "preset_file": str(ROOT / "oft_control" / "presets" / "seed.toml"),
+               "waypoints": ((0.0, (0.5, 0.5)), (1.0, (0.6, 0.4))), "smoothing": 0.2,
+               "package_dirs": (str(tmp_path),), "lock_joints": {"joint2": 0.1}}
     assert set(changed) == {f.name for f in dataclasses.fields(RunSpec)} - {"robot"}
     fp = _request(tmp_path, spec=base).fingerprint()
     for name, value in changed.items():
