@@ -9,16 +9,17 @@ import logging
 import sys
 
 from ..errors import OftError
-from . import animate, bench, check, experiment, robots, run, tune
+from . import animate, bench, check, excite, experiment, identify, robots, run, tune
 from .run import format_summary  # noqa: F401  (public: the README test prints it)
 
 DESCRIPTION = ("oft run reproduces the paper's two-link experiment and runs any arm; oft robots "
                "lists the loadable arms; oft check reports a model's integrity checks; oft "
                "animate, oft experiment and oft bench animate, compare and time runs; oft tune "
-               "searches the adaptive OFT's gains for an arm.")
+               "searches the adaptive OFT's gains for an arm; oft identify finds an arm's parameters and "
+               "friction from a torque log, and oft excite designs a trajectory for it.")
 """The ``oft --help`` description (plain text: argparse prints it as is)."""
 
-COMMANDS = (run, animate, robots, check, bench, experiment, tune)
+COMMANDS = (run, animate, robots, check, bench, experiment, tune, identify, excite)
 """The subcommand modules, in `oft --help` order; each offers ``add_parser(sub)``."""
 
 

@@ -56,6 +56,10 @@ def add_parser(sub) -> None:
                         "around the home posture; default T1 on two_link, home otherwise)")
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
+    p.add_argument("--theta0-file", default=None, metavar="FILE",
+                   help="θ̂(0) (for oft_fixed_model: its θ) from a JSON file of the "
+                        "controller's parameters, e.g. written by oft identify; replaces "
+                        "--theta0-scale")
     p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
                    help="initial position offset q(0) − q_d(0), rad; write --q0-offset=-0.1,0.2")
     p.add_argument("--duration", type=positive_float, default=20.0, metavar="S",
@@ -95,7 +99,7 @@ def cmd_run(args) -> int:
                    gains=dict(args.gain) or None,
                    sensor=sensor_from_args(args, args.seed),
                    plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
-                   preset_file=args.preset_file)
+                   preset_file=args.preset_file, theta0_file=args.theta0_file)
     trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
@@ -190,7 +194,8 @@ def format_summary(m: dict, spec, out: Path, wall: float,
         ("controller / preset", f"{spec.controller} / "
          f"{spec.preset_file or spec.preset}"
          + (f" + friction columns {spec.adapt_friction}" if spec.adapt_friction else "")),
-        ("θ̂(0)", f"{spec.theta0_scale:g} · θ"),
+        ("θ̂(0)", f"from {spec.theta0_file}" if getattr(spec, "theta0_file", None)
+         else f"{spec.theta0_scale:g} · θ"),
         ("sensor", _sensor_text(spec.sensor)),
         ("plant", spec.plant.summary()),
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),

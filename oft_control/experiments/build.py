@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -67,6 +68,10 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
                                        dt=sim.dt, torque_limit=rob.torque_limit)
     if spec.trajectory.name is not None:
         spec_kwargs["trajectory"] = spec.trajectory.name
+    if sim.theta0_file is not None:
+        spec_kwargs["theta0_file"] = str(Path(source).parent / sim.theta0_file
+                                         if not Path(sim.theta0_file).is_absolute()
+                                         else sim.theta0_file)
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
@@ -110,7 +115,9 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     plant = PinocchioPlant(body, built.plant.friction, built.plant.actuator_time_constant)
     theta_nominal = regressor.true_parameters(nominal)
     scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
-    theta_model = scale * theta_nominal
+    theta_model = (np.array(built.setup.theta_model, float)
+                   if sim.theta0_file is not None and ctrl.model_scale is None
+                   else scale * theta_nominal)
     sensor = sensor_model(spec.sensor, run.seed)
     period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else sim.dt
     if ctrl.adapt_friction:                 # θ̂_f(0) = 0 whatever the scale (docs/theory.md §7)

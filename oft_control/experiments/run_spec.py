@@ -71,6 +71,9 @@ class RunSpec:
         coulomb_smoothing: ε of the Coulomb column tanh(q̇_d/ε), rad/s.
         preset_file: a preset file (`controllers.preset_files`) whose gains replace the
             preset's; ``oft run`` warns when it was tuned for something else.
+        theta0_file: a θ̂(0) file (JSON with ``parameter_names`` and ``theta`` of the
+            controller's regressor, e.g. written by ``oft identify``); it replaces
+            theta0_scale · θ (for the fixed model: its θ).
     """
 
     robot: str = TWO_LINK
@@ -90,6 +93,7 @@ class RunSpec:
     adapt_friction: str | None = None
     coulomb_smoothing: float = 0.01
     preset_file: str | None = None
+    theta0_file: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready copy."""
@@ -137,7 +141,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
     regressor, gains, theta = _model(spec, robot, trajectory, peak)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
               else options.effective_dt)
-    setup = ControllerSetup(regressor, trajectory, gains, spec.theta0_scale * theta, period)
+    theta0 = (load_theta0_file(spec.theta0_file, regressor, robot) if spec.theta0_file
+              else spec.theta0_scale * theta)
+    setup = ControllerSetup(regressor, trajectory, gains, theta0, period)
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
@@ -180,11 +186,49 @@ def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:
     return name, trajectory
 
 
+def controller_regressor(robot: Robot) -> Regressor:
+    """The regressor `build_run` gives the controller: closed form on the bundled two-link
+    arm, base parameters (`BaseParameterRegressor`) on any other."""
+    return TwoLinkRegressor() if _is_two_link(robot) else BaseParameterRegressor(robot)
+
+
+def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> np.ndarray:
+    """θ̂(0) from a JSON file ``{"parameter_names": [...], "theta": [...]}`` whose names are
+    the regressor's, in order (``oft identify`` writes such files)."""
+    import json
+
+    where = str(path)
+    try:
+        doc = json.loads(resolve_path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read the θ̂(0) file: {exc.strerror}", where=where) from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"not a JSON θ̂(0) file: {exc}", where=where) from None
+    if not isinstance(doc, dict) or not {"parameter_names", "theta"} <= set(doc):
+        raise ConfigError("a θ̂(0) file needs the keys 'parameter_names' and 'theta'",
+                          where=where, valid=["parameter_names", "theta"])
+    names, expected = list(doc["parameter_names"]), list(regressor.parameter_names)
+    if names != expected:
+        first = next((k for k, (a, b) in enumerate(zip(names, expected)) if a != b),
+                     min(len(names), len(expected)))
+        raise ConfigError(f"the file has {len(names)} parameters, the controller's regressor of "
+                          f"{robot.name} has {len(expected)}; first difference at entry {first}: "
+                          f"{names[first] if first < len(names) else 'none'!r} vs "
+                          f"{expected[first] if first < len(expected) else 'none'!r} (a file "
+                          f"for another robot or model?)", where=where,
+                          value=len(names), valid=len(expected))
+    theta = np.asarray(doc["theta"], dtype=float)
+    if theta.shape != (len(expected),) or not np.all(np.isfinite(theta)):
+        raise ConfigError(f"theta needs {len(expected)} finite numbers; got "
+                          f"{np.asarray(doc['theta']).shape} values", where=where)
+    return theta
+
+
 def _model(spec: RunSpec, robot: Robot, trajectory, peak):
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
     base parameters and margin-sized gains on any other; a preset file replaces the gains."""
     if _is_two_link(robot):
-        regressor: Regressor = TwoLinkRegressor()
+        regressor: Regressor = controller_regressor(robot)
         gains = None
         if spec.preset_file is None:
             preset = bundled_preset(spec.preset)
@@ -196,7 +240,7 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
             raise ConfigError(f"preset {spec.preset!r} is for the two-link arm; on {robot.name} "
                               f"the gains are sized from the torque margin: use 'recommended' "
                               f"or a preset file")
-        regressor = BaseParameterRegressor(robot)
+        regressor = controller_regressor(robot)
         gains = None
     theta = regressor.true_parameters(robot)
     if spec.preset_file is not None:

@@ -6,7 +6,7 @@ perturbation, and optionally a sweep grid and/or a Monte Carlo count::
     [experiment]                     name, description, seed, output, workers
     [robot]                          name, torque_limit
     [trajectory]                     name
-    [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
+    [simulation]                     duration, dt, q0_offset, theta0_scale, theta0_file, error_bound
     [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
     [perturbation]                   payload_mass_kg, payload_com_m, parameter_error_pct
     [plant]                          engine, friction / friction_model + coefficients, armature,
@@ -97,12 +97,15 @@ class TrajectorySection:
 
 @dataclass(frozen=True)
 class SimulationSection:
-    """``[simulation]``: duration (s), RK4 step dt (s), q(0) − q_d(0) (rad), θ̂(0) = scale·θ."""
+    """``[simulation]``: duration (s), RK4 step dt (s), q(0) − q_d(0) (rad), θ̂(0) = scale·θ,
+    or theta0_file: a θ̂(0) file (``oft identify`` writes one; relative to the experiment
+    file) that replaces scale·θ for the controllers without a model_scale of their own."""
 
     duration: float = _f("float", 20.0)
     dt: float = _f("float", 1e-3)
     q0_offset: tuple[float, ...] | None = _f("floats")
     theta0_scale: float = _f("float", 0.8)
+    theta0_file: str | None = _f("str")
     error_bound: float = _f("float", math.pi)
 
 

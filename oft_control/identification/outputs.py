@@ -1,0 +1,161 @@
+"""What `oft identify` writes for the rest of oft: a plant URDF with the identified link
+inertias (`oft run --plant-urdf`, ``[plant] urdf``), the identified friction and armature as a
+``[plant]`` TOML table and as `oft run` plant options, and θ̂(0) for the controller's
+regressor (`oft run --theta0-file`, ``[simulation] theta0_file``).
+
+The URDF is the catalogue file with every moving joint's child link given the identified
+inertia of its Pinocchio body (which holds the links welded to it by fixed or locked joints:
+those lose their ``<inertial>``, and locked joints become fixed), and every mesh URI replaced
+by the absolute path it resolves to, so the copy loads from any folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..model.robot import Robot
+
+THETA0_FORMAT = "oft-theta0/1"
+"""The ``format`` entry of a θ̂(0) file (JSON: robot, parameter_names, theta)."""
+
+
+def _write_new(path: Path, text: str) -> Path:
+    """Write `text` to a new file (refused when it exists), complete or not at all."""
+    if path.exists():
+        raise ConfigError(f"{path} exists; oft writes only new files", where=str(path))
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
+    """The URDF text of `robot`'s file with the standard parameters π (10 per body)."""
+    import xml.etree.ElementTree as ElementTree
+    import pinocchio as pin
+
+    from ..model.urdf import package_search_dirs, resolve_mesh
+
+    if robot.urdf_path is None:
+        raise ConfigError(f"{robot.name} was not loaded from a URDF file; no URDF to write")
+    tree = ElementTree.parse(robot.urdf_path)
+    root = tree.getroot()
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    links = {link.get("name"): link for link in root.iter("link")}
+    children = {}
+    for j in joints.values():
+        children.setdefault(j.find("parent").get("link"), []).append(j)
+    for name in robot.locked_joints:
+        joints[name].set("type", "fixed")
+        for tag in ("limit", "axis", "mimic", "dynamics", "safety_controller", "calibration"):
+            for element in joints[name].findall(tag):
+                joints[name].remove(element)
+    moving = set(robot.joint_names)
+    for k, name in enumerate(robot.joint_names):
+        link = links[joints[name].find("child").get("link")]
+        _set_inertial(link, pin.Inertia.FromDynamicParameters(parameters[10 * k:10 * k + 10]))
+        for welded in _welded_links(link.get("name"), children, moving):
+            for element in links[welded].findall("inertial"):
+                links[welded].remove(element)
+    search = package_search_dirs(Path(robot.urdf_path), tuple(robot.package_dirs))
+    for mesh in root.iter("mesh"):
+        file, _ = resolve_mesh(mesh.get("filename", ""), Path(robot.urdf_path), search)
+        if file is not None:
+            mesh.set("filename", str(Path(file).resolve()))
+    return ElementTree.tostring(root, encoding="unicode")
+
+
+def _welded_links(link: str, children: dict, moving: set) -> list[str]:
+    """Links below `link` through non-moving joints only (merged into its body)."""
+    out, stack = [], [link]
+    while stack:
+        for j in children.get(stack.pop(), []):
+            if j.get("name") not in moving:
+                child = j.find("child").get("link")
+                out.append(child)
+                stack.append(child)
+    return out
+
+
+def _set_inertial(link, inertia) -> None:
+    import xml.etree.ElementTree as ElementTree
+
+    for element in link.findall("inertial"):
+        link.remove(element)
+    inertial = ElementTree.SubElement(link, "inertial")
+    c = np.asarray(inertia.lever, float)
+    ElementTree.SubElement(inertial, "origin", xyz=" ".join(f"{v:.12g}" for v in c),
+                           rpy="0 0 0")
+    ElementTree.SubElement(inertial, "mass", value=f"{float(inertia.mass):.12g}")
+    i = np.asarray(inertia.inertia, float)
+    ElementTree.SubElement(inertial, "inertia", ixx=f"{i[0, 0]:.12g}", ixy=f"{i[0, 1]:.12g}",
+                           ixz=f"{i[0, 2]:.12g}", iyy=f"{i[1, 1]:.12g}", iyz=f"{i[1, 2]:.12g}",
+                           izz=f"{i[2, 2]:.12g}")
+
+
+def write_identified_urdf(path, robot: Robot, parameters) -> Path:
+    """Write `identified_urdf_text` to a new file."""
+    return _write_new(Path(path), identified_urdf_text(robot, np.asarray(parameters, float)))
+
+
+def plant_table(urdf: str | None, friction, armature) -> str:
+    """A ``[plant]`` TOML table: the plant URDF, viscous + Coulomb friction, armature."""
+    lines = ["[plant]"]
+    if urdf:
+        lines.append(f"urdf = {json.dumps(str(urdf))}")
+    if friction is not None:
+        lines.append(f"friction_model = {json.dumps(friction.model)}")
+        for name in ("viscous", "coulomb"):
+            value = getattr(friction, name)
+            if value is not None:
+                lines.append(f"{name} = {_toml_list(value)}")
+        if friction.smoothing is not None:
+            lines.append(f"coulomb_smoothing = {float(np.asarray(friction.smoothing).ravel()[0]):.6g}")
+    if armature is not None:
+        lines.append(f"armature = {_toml_list(armature)}")
+    return "\n".join(lines) + "\n"
+
+
+def run_options(urdf: str | None, friction, armature) -> str:
+    """The same plant as `oft run` options."""
+    parts = []
+    if urdf:
+        parts.append(f"--plant-urdf {urdf}")
+    if friction is not None:
+        parts.append(f"--friction-model {friction.model}")
+        for name in ("viscous", "coulomb"):
+            value = getattr(friction, name)
+            if value is not None:
+                parts.append(f"--{name} " + ",".join(f"{v:.6g}" for v in value))
+        if friction.smoothing is not None:
+            parts.append(f"--coulomb-smoothing {float(np.asarray(friction.smoothing).ravel()[0]):.6g}")
+    if armature is not None:
+        parts.append("--armature " + ",".join(f"{v:.6g}" for v in armature))
+    return " ".join(parts)
+
+
+def _toml_list(values) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in np.asarray(values).ravel()) + "]"
+
+
+def theta0_document(robot: Robot, identified: Robot, source: str = "") -> dict:
+    """θ̂(0) of the controller's regressor for `robot` (the regressor `oft run` builds),
+    evaluated on the identified robot: {format, robot, parameter_names, theta, source}."""
+    from ..experiments.run_spec import controller_regressor
+
+    regressor = controller_regressor(robot)
+    theta = regressor.true_parameters(identified)
+    return {"format": THETA0_FORMAT, "robot": robot.name,
+            "parameter_names": list(regressor.parameter_names),
+            "theta": [float(v) for v in theta], "source": source}
+
+
+def write_theta0_file(path, robot: Robot, identified: Robot, source: str = "") -> Path:
+    """Write `theta0_document` as JSON to a new file."""
+    return _write_new(Path(path), json.dumps(theta0_document(robot, identified, source),
+                                             indent=1) + "\n")

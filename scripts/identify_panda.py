@@ -1,0 +1,103 @@
+"""The Panda targets of `oft identify` (issue 25) on logs simulated by oft itself.
+
+Plant: the catalogue Panda + the friction of experiments/friction_panda.toml on the Pinocchio
+engine (viscous 0.05 N·m·s/rad, Coulomb (0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56) N·m as
+f_c tanh(q̇/0.01), armature (0.15 ×4, 0.05 ×3) kg·m²), driven by the fixed-model OFT
+(catalogue θ, margin-sized gains) sampled at 1 kHz on a 16-bit encoder. Log: every 1 ms,
+q quantised to 2π/65536 rad after 1e-4 rad of Gaussian noise, τ + 0.05 N·m of noise.
+Logs of `--duration` s: an `oft excite` trajectory with the loop on the 16-bit encoder and on
+exact q (the log is quantised either way), and the `home` trajectory; each is identified
+(viscous + Coulomb + armature) and compared with the truth.
+
+    python scripts/identify_panda.py [--duration 20] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from oft_control.experiments.run_spec import RunSpec
+from oft_control.identification.excitation import design_excitation
+from oft_control.identification.log import write_log
+from oft_control.identification.pipeline import IdentifyOptions, identify
+from oft_control.identification.report import format_report
+from oft_control.identification.simulated import log_from_result, simulate_on
+from oft_control.model.catalog import load_robot
+from oft_control.model.friction import JointFriction
+from oft_control.model.plant_spec import PlantSpec
+from oft_control.simulation import SensorModel
+from oft_control.trajectory import home_trajectory
+
+COULOMB = (0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56)
+ARMATURE = (0.15, 0.15, 0.15, 0.15, 0.05, 0.05, 0.05)
+TAU_NOISE = 0.05
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=20.0, help="log length, s")
+    parser.add_argument("--out", type=Path, default=None, help="also write the logs here")
+    args = parser.parse_args()
+    robot = load_robot("panda")
+    friction = JointFriction("viscous+coulomb", viscous=(0.05,) * 7, coulomb=COULOMB,
+                             smoothing=0.01)
+    plant = PlantSpec(friction_terms="viscous+coulomb",
+                      friction_coefficients={"viscous": 0.05, "coulomb": list(COULOMB),
+                                             "smoothing": 0.01}, armature=ARMATURE)
+    loops = {"loop on the encoder": SensorModel(sample_rate_hz=1000.0,
+                                                encoder_counts_per_rev=65536),
+             "loop on exact q": SensorModel(sample_rate_hz=1000.0)}
+    mark = time.perf_counter()
+    design = design_excitation(robot)
+    print(f"oft excite: cond {design.condition_number:.4g} (home {design.home_condition_number:.4g}), "
+          f"{time.perf_counter() - mark:.1f} s")
+    lower, upper = robot.position_limits
+    trajectories = {"excite": design.trajectory,
+                    "home": home_trajectory(robot.home_posture(), lower, upper)}
+    options = IdentifyOptions(armature=True)
+    for (name, trajectory), (loop, sensor) in [(t, s) for t in trajectories.items()
+                                               for s in loops.items()]:
+        if name == "home" and loop != "loop on the encoder":
+            continue
+        spec = RunSpec(robot="panda", controller="oft_fixed_model", theta0_scale=1.0,
+                       duration=args.duration, plant=plant, sensor=sensor)
+        mark = time.perf_counter()
+        result = simulate_on(spec, trajectory)
+        log = log_from_result(result, encoder_counts=65536, position_noise=1e-4,
+                              torque_noise=TAU_NOISE, seed=1)
+        print(f"\n== {name}, {loop}: simulated {args.duration:g} s in {time.perf_counter() - mark:.1f} s "
+              f"({result.status}), {log.num_samples} samples")
+        if args.out:
+            args.out.mkdir(parents=True, exist_ok=True)
+            write_log(args.out / f"panda_{name}_{loop.split()[-1]}.csv", log)
+        from oft_control.identification.model import IdentificationModel
+        truth = IdentificationModel(robot, options.friction, True).theta(
+            robot, friction, armature=np.asarray(ARMATURE))
+        mark = time.perf_counter()
+        found = identify(log, robot, options, true_theta=truth)
+        wall = time.perf_counter() - mark
+        print(format_report(found))
+        print(f"identify wall time {wall:.1f} s")
+        worst = max(found.rms["consistent fit"] / TAU_NOISE)
+        print(f"target: held-out RMS / τ noise, worst joint: consistent {worst:.3f}, least squares "
+              f"{max(found.rms['least squares'] / TAU_NOISE):.3f} (≤ 1.2); against τ through "
+              f"the same filter: {max(found.rms_filtered['consistent fit'] / TAU_NOISE):.3f}")
+        print("target: parameters within 2 % in the norm the held-out torque sees, worst joint: "
+              f"consistent {max(found.truth_error['consistent fit']):.4f}, least squares "
+              f"{max(found.truth_error['least squares']):.4f} (≤ 0.02)")
+        _, measured, smooth = found.held_out()
+        print("τ content above the cut-off (RMS of measured − filtered τ, N·m): "
+              + ", ".join(f"{v:.4f}" for v in np.sqrt(np.mean((measured - smooth) ** 2, 0))))
+        for block in ("viscous", "coulomb"):
+            est = found.consistent.theta[found.model.block(block)]
+            true = truth[found.model.block(block)]
+            print(f"target: {block} relative error per joint (≤ 0.10 for Coulomb): "
+                  + ", ".join(f"{v:.3f}" for v in np.abs(est - true) / np.abs(true)))
+
+
+if __name__ == "__main__":
+    main()
