@@ -20,7 +20,7 @@ LAYERS = {
     "simulation": 5,
     "viz": 6, "diagnostics": 6, "progress": 6,
     "experiments": 7,
-    "tuning": 8, "bench": 8,
+    "tuning": 8, "bench": 8, "identification": 8,
     "cli": 9, "__init__": 9,
 }
 """Rank of each top-level module or subpackage: a module may import only ranks ≤ its own

@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .args import positive_float, positive_int, non_negative_int
+from .args import float_list, non_negative_int, positive_float, positive_int
 
 
 def add_parser(sub) -> None:
@@ -16,6 +16,8 @@ def add_parser(sub) -> None:
                        description=__doc__.splitlines()[0] + " " + " ".join(
                            __doc__.splitlines()[1:]).strip())
     p.add_argument("robot", metavar="ROBOT_OR_URDF", help="catalogue name or URDF path")
+    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
+                   help="τ_max per joint, N·m (default: the URDF's effort limits)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE.csv",
                    help="trajectory CSV to write, a new file (default excite_<robot>.csv)")
     p.add_argument("--period", type=positive_float, default=10.0, metavar="S",
@@ -54,7 +56,7 @@ def cmd_excite(args) -> int:
             raise ConfigError(f"{flag} {value} must be ≤ 1 (a fraction of the URDF's limits)",
                               where=flag, value=value, valid=(0, 1))
     start = time.perf_counter()
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, effort_limit=args.torque_limit)
     label = Path(args.robot).stem if args.robot.endswith(".urdf") else args.robot
     out = args.out or Path(f"excite_{label}.csv")
     if out.exists():

@@ -1,0 +1,83 @@
+"""The files `oft identify` hands on: the identified URDF loads back to the same parameters,
+the [plant] table builds a plant, the θ̂(0) file drives `build_run` and is refused for
+another robot."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from oft_control.errors import ConfigError
+from oft_control.experiments.run_spec import RunSpec, build_run
+from oft_control.identification.outputs import (plant_table, run_options,
+                                                write_identified_urdf, write_theta0_file)
+from oft_control.model.catalog import load_robot
+
+from .conftest import FRICTION
+
+
+def _scaled(robot, factor: float) -> np.ndarray:
+    """π with every body scaled by `factor` (mass, m·c and inertia: still physical)."""
+    return robot.standard_parameters() * factor
+
+
+def test_two_link_urdf_round_trip(tmp_path):
+    """load_robot(identified.urdf) has the written π to 1e-9."""
+    robot = load_robot("two_link")
+    pi = _scaled(robot, 1.1)
+    path = write_identified_urdf(tmp_path / "id.urdf", robot, pi)
+    back = load_robot(str(path))
+    assert back.joint_names == robot.joint_names
+    np.testing.assert_allclose(back.standard_parameters(), pi, atol=1e-9)
+    with pytest.raises(ConfigError, match="exists"):
+        write_identified_urdf(path, robot, pi)
+
+
+def test_panda_urdf_round_trip_with_welded_and_locked_links(tmp_path):
+    """Panda: link 8, the hand and the (locked) fingers are welded to joint 7's body; the
+    written file loads from another folder (absolute mesh paths) with the 7 arm joints and
+    the written π to 1e-9."""
+    robot = load_robot("panda")
+    pi = robot.standard_parameters().copy()
+    pi[-10:] *= 1.3                                   # a heavier last body (payload)
+    path = write_identified_urdf(tmp_path / "panda_id.urdf", robot, pi)
+    back = load_robot(str(path))
+    assert back.joint_names == robot.joint_names
+    np.testing.assert_allclose(back.standard_parameters(), pi, atol=1e-9)
+
+
+def test_plant_table_is_a_plant(tmp_path):
+    """The [plant] TOML of identified friction and armature is read by experiment files'
+    PlantSection and builds a plant with that friction and armature."""
+    from oft_control.experiments.spec import PlantSection
+    from oft_control.simulation.plant import build_plant
+
+    robot = load_robot("two_link")
+    text = plant_table(None, FRICTION, [0.0, 0.2])
+    table = tomllib.loads(text)["plant"]
+    plant = build_plant(PlantSection(**table).plant_spec(n=2), robot)
+    np.testing.assert_allclose(plant.robot.model.armature, [0.0, 0.2])
+    np.testing.assert_allclose(plant.friction.torque(np.array([0.5, -0.5])),
+                               FRICTION.torque(np.array([0.5, -0.5])))
+    assert run_options("x.urdf", FRICTION, [0.0, 0.2]) == (
+        "--plant-urdf x.urdf --friction-model viscous+coulomb --viscous 2,0.3 --coulomb 3,1 "
+        "--coulomb-smoothing 0.01 --armature 0,0.2")
+
+
+def test_theta0_file_drives_build_run(tmp_path):
+    """θ̂(0) from the file is the controller's initial estimate: the five closed-form θ of
+    the identified (here 1.1 ×) two-link arm; the Panda's file is refused for two_link."""
+    robot = load_robot("two_link")
+    identified = robot.with_parameters(_scaled(robot, 1.1))
+    path = write_theta0_file(tmp_path / "theta0.json", robot, identified)
+    doc = json.loads(path.read_text())
+    built = build_run(RunSpec(theta0_file=str(path), duration=1.0))
+    np.testing.assert_allclose(built.setup.theta_model, doc["theta"])
+    np.testing.assert_allclose(doc["theta"], 1.1 * built.regressor.true_parameters(robot))
+    panda = load_robot("panda")
+    other = write_theta0_file(tmp_path / "panda.json", panda, panda)
+    with pytest.raises(ConfigError, match="the file has 43 parameters.*two_link has 5"):
+        build_run(RunSpec(theta0_file=str(other), duration=1.0))
