@@ -9,7 +9,7 @@ Logs of `--duration` s: an `oft excite` trajectory with the loop on the 16-bit e
 exact q (the log is quantised either way), and the `home` trajectory; each is identified
 (viscous + Coulomb + armature) and compared with the truth.
 
-    python scripts/identify_panda.py [--duration 20] [--out DIR]
+    python scripts/identify_panda.py [--duration 20] [--out DIR] [--excite-iterations 60] [--only excite]
 """
 
 from __future__ import annotations
@@ -41,6 +41,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="log length, s")
     parser.add_argument("--out", type=Path, default=None, help="also write the logs here")
+    parser.add_argument("--only", choices=["excite"], default=None,
+                        help="only the excite log with the loop on the encoder")
+    parser.add_argument("--excite-iterations", type=int, default=60,
+                        help="SLSQP iterations of the excitation design (default 60)")
     args = parser.parse_args()
     robot = load_robot("panda")
     friction = JointFriction("viscous+coulomb", viscous=(0.05,) * 7, coulomb=COULOMB,
@@ -52,7 +56,7 @@ def main() -> None:
                                                 encoder_counts_per_rev=65536),
              "loop on exact q": SensorModel(sample_rate_hz=1000.0)}
     mark = time.perf_counter()
-    design = design_excitation(robot)
+    design = design_excitation(robot, max_iterations=args.excite_iterations)
     print(f"oft excite: cond {design.condition_number:.4g} (home {design.home_condition_number:.4g}), "
           f"{time.perf_counter() - mark:.1f} s")
     lower, upper = robot.position_limits
@@ -61,7 +65,9 @@ def main() -> None:
     options = IdentifyOptions(armature=True)
     for (name, trajectory), (loop, sensor) in [(t, s) for t in trajectories.items()
                                                for s in loops.items()]:
-        if name == "home" and loop != "loop on the encoder":
+        if loop != "loop on the encoder" and (name == "home" or args.only):
+            continue
+        if args.only and name != args.only:
             continue
         spec = RunSpec(robot="panda", controller="oft_fixed_model", theta0_scale=1.0,
                        duration=args.duration, plant=plant, sensor=sensor)
