@@ -81,3 +81,23 @@ def test_theta0_file_drives_build_run(tmp_path):
     other = write_theta0_file(tmp_path / "panda.json", panda, panda)
     with pytest.raises(ConfigError, match="the file has 43 parameters.*two_link has 5"):
         build_run(RunSpec(theta0_file=str(other), duration=1.0))
+
+
+def test_experiment_files_take_a_theta0_file(tmp_path):
+    """``[simulation] theta0_file`` (relative to the experiment file) sets θ̂(0) of the
+    controllers without a model_scale; one with model_scale keeps scale · θ_nominal."""
+    from oft_control.experiments.build import build_experiment_run
+    from oft_control.experiments.spec import expand_runs, load_experiment
+
+    robot = load_robot("two_link")
+    identified = robot.with_parameters(_scaled(robot, 1.1))
+    doc = json.loads(write_theta0_file(tmp_path / "theta0.json", robot, identified).read_text())
+    (tmp_path / "e.toml").write_text(
+        '[experiment]\nname = "t0"\n[simulation]\nduration = 0.5\ntheta0_file = "theta0.json"\n'
+        '[[controllers]]\nname = "adaptive_oft"\n'
+        '[[controllers]]\nname = "adaptive_oft"\nlabel = "scaled"\nmodel_scale = 0.5\n')
+    spec = load_experiment(tmp_path / "e.toml")
+    from_file, scaled = (build_experiment_run(r, spec.source) for r in expand_runs(spec))
+    np.testing.assert_allclose(from_file.controller.theta_initial, doc["theta"])
+    np.testing.assert_allclose(scaled.controller.theta_initial,
+                               0.5 * scaled.regressor.true_parameters(robot))
