@@ -30,6 +30,10 @@ from .model import IdentificationModel
 
 log = logging.getLogger(__name__)
 
+MAX_WORKING_BYTES = 8e9
+"""Largest working memory `identify` takes for the stacked regressor and its copies, bytes
+(a 20 s, 1 kHz Panda log with armature needs about 0.3 GB)."""
+
 
 @dataclass(frozen=True)
 class IdentifyOptions:
@@ -164,6 +168,13 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     mark = time.perf_counter()
     model = IdentificationModel(robot, options.friction, options.armature,
                                 options.coulomb_smoothing)
+    need = 4 * filtered.t.size * robot.nv * model.num_parameters * 8
+    if need > MAX_WORKING_BYTES:
+        raise ConfigError(f"the log's {filtered.t.size} samples × {robot.nv} joints × "
+                          f"{model.num_parameters} parameters need about {need / 1e9:.3g} GB "
+                          f"of working memory, more than {MAX_WORKING_BYTES / 1e9:.3g} GB: "
+                          f"identify a shorter part of the log, or decimate it",
+                          value=filtered.t.size)
     y = filtered.parallel(model.matrix(filtered.q, filtered.dq, filtered.ddq))   # (T, n, p)
     timings["regressor"] = time.perf_counter() - mark
     tau, tau_raw = filtered.kept(filtered.tau), filtered.kept(filtered.tau_raw)

@@ -108,3 +108,16 @@ def test_model_times_truth_is_inverse_dynamics_plus_friction(two_link):
     expected = np.array([plant.inverse_dynamics(*s) for s in zip(q, v, a)]) + FRICTION.torque(v)
     np.testing.assert_allclose(model.matrix(q, v, a) @ theta, expected, atol=1e-9)
     assert model.parameter_names[-1] == "joint2.offset"
+
+
+def test_logged_velocities_are_used():
+    """With dq_ columns the filtered q̇ is the logged one (a velocity 1 % off the true one
+    shows up as 1 % off, which a derivative of q would not show) and q̈ its derivative."""
+    traj = two_link_trajectory()
+    t = np.arange(4000) / 1000.0
+    s = traj.evaluate(t)
+    log = TorqueLog(t, s.q, np.zeros_like(s.q), ("joint1", "joint2"), dq=1.01 * s.qd)
+    f = filter_log(log, 5.0)
+    inner = slice(f.edge_samples, -f.edge_samples)
+    np.testing.assert_allclose(f.dq[inner], 1.01 * s.qd[inner], atol=1e-4)
+    np.testing.assert_allclose(f.ddq[inner], 1.01 * s.qdd[inner], atol=3e-3)
