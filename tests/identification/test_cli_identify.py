@@ -16,7 +16,7 @@ from .conftest import synthetic_log, two_link_trajectory
 
 def test_identify_writes_its_files(tmp_path, two_link, capsys):
     log = write_log(tmp_path / "arm.csv", synthetic_log(
-        two_link, two_link_trajectory(), duration=6.0, rate=500.0, torque_noise=0.05))
+        two_link, two_link_trajectory(), duration=4.0, rate=250.0, torque_noise=0.05))
     out = tmp_path / "out"
     assert main(["identify", str(log), "--robot", "two_link", "--armature", "--out",
                  str(out)]) == 0
