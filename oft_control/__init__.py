@@ -37,6 +37,9 @@ _EXPORTS = {
     "RunSpec": "experiments.run_spec", "build_run": "experiments.run_spec",
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",
     "parse_experiment": "experiments.spec", "run_experiment": "experiments.runner",
+    # identification
+    **{name: "identification" for name in (
+        "identify", "IdentifyOptions", "read_log", "design_excitation", "FourierTrajectory")},
     # diagnostics
     "CheckReport": "diagnostics", "check_robot": "diagnostics",
     # errors
