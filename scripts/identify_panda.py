@@ -9,7 +9,7 @@ Logs of `--duration` s: an `oft excite` trajectory with the loop on the 16-bit e
 exact q (the log is quantised either way), and the `home` trajectory; each is identified
 (viscous + Coulomb + armature) and compared with the truth.
 
-    python scripts/identify_panda.py [--duration 20] [--out DIR] [--excite-iterations 60] [--only excite]
+    python scripts/identify_panda.py [--duration 20] [--out DIR] [--excite-iterations 60] [--only excite] [--cutoff-sweep]
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="also write the logs here")
     parser.add_argument("--only", choices=["excite"], default=None,
                         help="only the excite log with the loop on the encoder")
+    parser.add_argument("--cutoff-sweep", action="store_true",
+                        help="also identify each log at cut-offs 5, 10, 20, 40 Hz")
     parser.add_argument("--excite-iterations", type=int, default=60,
                         help="SLSQP iterations of the excitation design (default 60)")
     args = parser.parse_args()
@@ -98,6 +100,15 @@ def main() -> None:
         _, measured, smooth = found.held_out()
         print("τ content above the cut-off (RMS of measured − filtered τ, N·m): "
               + ", ".join(f"{v:.4f}" for v in np.sqrt(np.mean((measured - smooth) ** 2, 0))))
+        if args.cutoff_sweep:
+            for cutoff in (5.0, 10.0, 20.0, 40.0):
+                other = identify(log, robot, IdentifyOptions(armature=True, cutoff_hz=cutoff),
+                                 true_theta=truth)
+                coulomb = other.model.block("coulomb")
+                print(f"cut-off {cutoff:4g} Hz: held-out RMS / τ noise (vs measured τ), worst "
+                      f"joint {max(other.rms['consistent fit']) / TAU_NOISE:.3f}; truth error "
+                      f"{max(other.truth_error['consistent fit']):.4f}; Coulomb error "
+                      f"{max(abs(other.consistent.theta[coulomb] / truth[coulomb] - 1)):.4f}")
         for block in ("viscous", "coulomb"):
             est = found.consistent.theta[found.model.block(block)]
             true = truth[found.model.block(block)]

@@ -153,6 +153,14 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     if tuple(log_.joint_names) != tuple(robot.joint_names):
         raise ConfigError(f"the log's joints {list(log_.joint_names)} are not {robot.name}'s "
                           f"{robot.joint_names}")
+    preset = None
+    if options.compare_friction:                 # checked before any work
+        from ..model.friction import friction_preset
+        preset = friction_preset(options.compare_friction)
+        if preset.num_joints != robot.nv:
+            raise ConfigError(f"friction preset {options.compare_friction!r} has "
+                              f"{preset.num_joints} joints; {robot.name} has {robot.nv}",
+                              where="--compare-friction")
     timings: dict[str, float] = {}
     mark = time.perf_counter()
     filtered = filter_log(log_, options.cutoff_hz, options.signal_cutoff_hz,
@@ -193,13 +201,7 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     catalogue = model.theta(robot)
     held = y[split:]
     predictions = {"catalogue URDF": held @ catalogue}
-    if options.compare_friction:
-        from ..model.friction import friction_preset
-        preset = friction_preset(options.compare_friction)
-        if preset.num_joints != robot.nv:
-            raise ConfigError(f"friction preset {options.compare_friction!r} has "
-                              f"{preset.num_joints} joints; {robot.name} has {robot.nv}",
-                              where="--compare-friction")
+    if preset is not None:
         predictions[f"catalogue URDF + {options.compare_friction}"] = (
             predictions["catalogue URDF"] + filtered.parallel(preset.torque(filtered.dq))[split:])
     predictions["least squares"] = held @ ols.theta

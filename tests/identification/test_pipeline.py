@@ -80,3 +80,9 @@ def test_bad_options_are_refused(two_link):
         identify(log, two_link, IdentifyOptions(cutoff_hz=400.0))
     with pytest.raises(ConfigError, match="friction columns"):
         IdentificationModel(two_link, ("stiction",))
+
+
+def test_a_friction_preset_for_another_arm_is_refused(two_link):
+    log = synthetic_log(two_link, two_link_trajectory(), duration=2.0, rate=500.0)
+    with pytest.raises(ConfigError, match="panda_sigmoid' has 7 joints"):
+        identify(log, two_link, IdentifyOptions(compare_friction="panda_sigmoid"))
