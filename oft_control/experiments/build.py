@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -71,6 +72,8 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
                                        lock_joints=rob.lock_joints,
                                        sensor=sensor_model(spec.sensor, 0))   # seed: per run
     spec_kwargs.update(spec.trajectory.run_spec_values())
+    if sim.theta0_file is not None:            # relative paths: made absolute at load
+        spec_kwargs["theta0_file"] = sim.theta0_file
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
@@ -113,7 +116,9 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     plant = PinocchioPlant(body, built.plant.friction, built.plant.actuator_time_constant)
     theta_nominal = regressor.true_parameters(nominal)
     scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
-    theta_model = scale * theta_nominal
+    theta_model = (np.array(built.setup.theta_model, float)
+                   if sim.theta0_file is not None and ctrl.model_scale is None
+                   else scale * theta_nominal)
     sensor = sensor_model(spec.sensor, run.seed)
     period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else sim.dt
     if ctrl.adapt_friction:                 # θ̂_f(0) = 0 whatever the scale (docs/theory.md §7)

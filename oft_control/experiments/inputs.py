@@ -66,14 +66,20 @@ def run_inputs(robot_name: str, package_dirs: tuple[str, ...] = ()) -> dict:
 
 def preset_file_digest(path: str) -> str:
     """SHA-256 of a ``[[controllers]] preset_file`` (its gains decide the run), or ConfigError."""
+    return input_file_digest(path, "preset_file", "preset file")
+
+
+def input_file_digest(path: str, key: str, what: str) -> str:
+    """SHA-256 of a file a run reads (`key` names it in errors, `what` says what it is), or
+    ConfigError."""
     import hashlib
 
     from ..toml_input import read_regular_file
 
     try:
-        return hashlib.sha256(read_regular_file(path, "preset file")).hexdigest()
+        return hashlib.sha256(read_regular_file(path, what)).hexdigest()
     except ConfigError as exc:
-        raise exc.located(f"preset_file = {path!r}") from None
+        raise exc.located(f"{key} = {path!r}") from None
 
 
 def plant_urdf_digest(path: str) -> str | None:
@@ -102,7 +108,8 @@ def resolve_relative_paths(data: dict, base: Path) -> None:
     """One rule for every file an experiment file names: a relative path is relative to the
     file that names it (`base`, its folder), wherever it appears — ``[robot] name`` (a URDF
     path; names such as ``ur5`` stay names), ``[plant] urdf``, ``[[controllers]]
-    preset_file``, ``[robot] package_dirs``, ``[trajectory] file``, and the same keys given as
+    preset_file``, ``[robot] package_dirs``, ``[trajectory] file``, ``[simulation] theta0_file``, and the
+    same keys given as
     sweep values. Paths are made absolute in
     `data`, so that a worker in another folder reads the same files."""
     robot = data.get("robot")
@@ -110,6 +117,9 @@ def resolve_relative_paths(data: dict, base: Path) -> None:
         robot["name"] = resolve_robot_name(robot["name"], base)
     if isinstance(robot, dict) and isinstance(robot.get("package_dirs"), list):
         robot["package_dirs"] = [_relative_to(d, base) for d in robot["package_dirs"]]
+    simulation = data.get("simulation")
+    if isinstance(simulation, dict) and isinstance(simulation.get("theta0_file"), str):
+        simulation["theta0_file"] = _relative_to(simulation["theta0_file"], base)
     trajectory = data.get("trajectory")
     if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
         trajectory["file"] = _relative_to(trajectory["file"], base)
@@ -129,6 +139,6 @@ def resolve_relative_paths(data: dict, base: Path) -> None:
         if key == "robot.name":
             sweep[key] = [resolve_robot_name(v, base) if isinstance(v, str) else v
                           for v in values]
-        elif key in ("plant.urdf", "trajectory.file") or (len(parts) == 3 and parts[0] == "controllers"
+        elif key in ("plant.urdf", "trajectory.file", "simulation.theta0_file") or (len(parts) == 3 and parts[0] == "controllers"
                                      and parts[2] == "preset_file"):
             sweep[key] = [_relative_to(v, base) for v in values]

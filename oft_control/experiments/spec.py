@@ -7,7 +7,7 @@ perturbation, and optionally a sweep grid and/or a Monte Carlo count::
     [robot]                          name, torque_limit, package_dirs, lock_joints
     [trajectory]                     name | file (.csv/.toml) | [[trajectory.waypoints]] t, q;
                                      smoothing; home, amplitude (of the home trajectory)
-    [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
+    [simulation]                     duration, dt, q0_offset, theta0_scale, theta0_file, error_bound
     [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
     [perturbation]                   payload_mass_kg, payload_com_m, parameter_error_pct
     [plant]                          engine, friction / friction_model + coefficients, armature,
@@ -53,7 +53,8 @@ from ..model.engines import DEFAULT_ENGINE
 from ..model.friction_terms import COEFFICIENTS
 from ..toml_input import read_toml
 from ..trajectory_file import trajectory_file_digests
-from .inputs import plant_urdf_digest, preset_file_digest, resolve_relative_paths, run_inputs
+from .inputs import (input_file_digest, plant_urdf_digest, preset_file_digest,
+                     resolve_relative_paths, run_inputs)
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -127,12 +128,15 @@ class TrajectorySection:
 
 @dataclass(frozen=True)
 class SimulationSection:
-    """``[simulation]``: duration (s), RK4 step dt (s), q(0) − q_d(0) (rad), θ̂(0) = scale·θ."""
+    """``[simulation]``: duration (s), RK4 step dt (s), q(0) − q_d(0) (rad), θ̂(0) = scale·θ,
+    or theta0_file: a θ̂(0) file (``oft identify`` writes one; relative to the experiment
+    file) that replaces scale·θ for the controllers without a model_scale of their own."""
 
     duration: float = _f("float", 20.0)
     dt: float = _f("float", 1e-3)
     q0_offset: tuple[float, ...] | None = _f("floats")
     theta0_scale: float = _f("float", 0.8)
+    theta0_file: str | None = _f("str")
     error_bound: float = _f("float", math.pi)
 
 
@@ -640,6 +644,9 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         plant_urdf = point_spec.plant.plant_spec(base=spec.source).urdf
         if plant_urdf is not None:
             point_inputs = {**point_inputs, "plant_urdf_digest": plant_urdf_digest(plant_urdf)}
+        if point_spec.simulation.theta0_file is not None:     # θ̂(0) decides the run too
+            point_inputs = {**point_inputs, "theta0_file_digest": input_file_digest(
+                point_spec.simulation.theta0_file, "theta0_file", "θ̂(0) file")}
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):
