@@ -177,14 +177,15 @@ def test_engine_names_live_in_the_engine_registry():
 def test_friction_term_names_live_in_the_friction_table():
     """No friction-term name is a string literal outside the friction table
     (`model/friction_terms.py`, its presets in `model/friction.py`), the engine registry (what
-    an engine can represent), the friction columns of `regressor/friction.py` (named as the
-    coefficients they estimate) and the engines' own modules."""
+    an engine can represent), the friction columns of `regressor/friction.py` and of
+    `identification/model.py` (named as the coefficients they estimate) and the engines' own
+    modules."""
     from oft_control.model.engines import ENGINES
     from oft_control.model.friction_terms import FRICTION_TERMS
     own = {e.factory.split(":")[0].removeprefix("oft_control.").replace(".", "/") + ".py"
            for e in ENGINES.values() if e.factory}
     allowed = {"model/friction_terms.py", "model/friction.py", "model/engines.py",
-               "regressor/friction.py", *own}
+               "regressor/friction.py", "identification/model.py", *own}
     assert _literal_uses(set(FRICTION_TERMS), allowed) == []
 
 

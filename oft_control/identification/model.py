@@ -24,7 +24,10 @@ from ..regressor.base_parameters import BaseParameterRegressor
 from ..regressor.friction import FrictionAwareRegressor
 
 FRICTION_COLUMNS = ("viscous", "coulomb", "offset")
-"""Friction column blocks the model may have, in θ order."""
+"""Friction column blocks the model may have, in θ order (named as the plant coefficients they
+estimate; ``offset`` is a constant torque per joint, not a friction law)."""
+DEFAULT_FRICTION_COLUMNS = FRICTION_COLUMNS[:2]
+"""The friction columns of a fit unless asked otherwise: viscous and Coulomb."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,7 @@ class IdentificationModel:
         coulomb_smoothing: ε of the Coulomb column tanh(q̇/ε), rad/s (the plant's, when known).
     """
 
-    def __init__(self, robot: Robot, friction=("viscous", "coulomb"), armature: bool = False,
+    def __init__(self, robot: Robot, friction=DEFAULT_FRICTION_COLUMNS, armature: bool = False,
                  coulomb_smoothing: float = DEFAULT_SMOOTHING) -> None:
         unknown = [f for f in friction if f not in FRICTION_COLUMNS]
         if unknown:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..model.friction_terms import COEFFICIENTS
 from ..model.robot import Robot
 
 THETA0_FORMAT = "oft-theta0/1"
@@ -110,12 +111,10 @@ def plant_table(urdf: str | None, friction, armature) -> str:
         lines.append(f"urdf = {json.dumps(str(urdf))}")
     if friction is not None:
         lines.append(f"friction_model = {json.dumps(friction.model)}")
-        for name in ("viscous", "coulomb"):
-            value = getattr(friction, name)
+        for c in COEFFICIENTS.values():                   # [plant] keys of the table
+            value = getattr(friction, c.name)
             if value is not None:
-                lines.append(f"{name} = {_toml_list(value)}")
-        if friction.smoothing is not None:
-            lines.append(f"coulomb_smoothing = {float(np.asarray(friction.smoothing).ravel()[0]):.6g}")
+                lines.append(f"{c.key} = {_toml_list(value)}")
     if armature is not None:
         lines.append(f"armature = {_toml_list(armature)}")
     return "\n".join(lines) + "\n"
@@ -128,12 +127,10 @@ def run_options(urdf: str | None, friction, armature) -> str:
         parts.append(f"--plant-urdf {urdf}")
     if friction is not None:
         parts.append(f"--friction-model {friction.model}")
-        for name in ("viscous", "coulomb"):
-            value = getattr(friction, name)
+        for c in COEFFICIENTS.values():                   # the flags of the table
+            value = getattr(friction, c.name)
             if value is not None:
-                parts.append(f"--{name} " + ",".join(f"{v:.6g}" for v in value))
-        if friction.smoothing is not None:
-            parts.append(f"--coulomb-smoothing {float(np.asarray(friction.smoothing).ravel()[0]):.6g}")
+                parts.append(f"{c.flag} " + ",".join(f"{v:.6g}" for v in np.ravel(value)))
     if armature is not None:
         parts.append("--armature " + ",".join(f"{v:.6g}" for v in armature))
     return " ".join(parts)

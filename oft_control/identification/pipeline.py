@@ -26,7 +26,7 @@ from .estimation import (DEFAULT_REGULARISATION, POOR_EXCITATION_PCT, Consistent
                          LeastSquares, consistent_fit, least_squares_fit)
 from .filtering import DEFAULT_CUTOFF_HZ, FilteredLog, filter_log
 from .log import TorqueLog
-from .model import IdentificationModel
+from .model import DEFAULT_FRICTION_COLUMNS, IdentificationModel
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +57,7 @@ class IdentifyOptions:
     signal_cutoff_hz: float | None = None
     filter_order: int = 4
     holdout: float = 0.3
-    friction: tuple[str, ...] = ("viscous", "coulomb")
+    friction: tuple[str, ...] = DEFAULT_FRICTION_COLUMNS
     armature: bool = False
     coulomb_smoothing: float = 0.01
     regularisation: float = DEFAULT_REGULARISATION
@@ -186,7 +186,6 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     y = filtered.parallel(model.matrix(filtered.q, filtered.dq, filtered.ddq))   # (T, n, p)
     timings["regressor"] = time.perf_counter() - mark
     tau, tau_raw = filtered.kept(filtered.tau), filtered.kept(filtered.tau_raw)
-    dq = filtered.kept(filtered.dq)
     p = model.num_parameters
     fit_w, fit_tau = y[:split].reshape(-1, p), tau[:split].reshape(-1)
     from .model import Stacked

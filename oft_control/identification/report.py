@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.friction_terms import COEFFICIENTS
 from .pipeline import Identification
 
 
@@ -51,10 +52,9 @@ def format_report(found: Identification) -> str:
               + (", ".join(poor) if poor else "none")]
     friction = found.identified_friction()
     if friction is not None:
-        for name in ("viscous", "coulomb"):
-            if getattr(friction, name) is not None:
-                unit = "N·m·s/rad" if name == "viscous" else "N·m"
-                lines.append(f"{name:<19} {_vec(getattr(friction, name))} {unit}")
+        for c in COEFFICIENTS.values():
+            if getattr(friction, c.name) is not None and not c.shared:
+                lines.append(f"{c.name:<19} {_vec(getattr(friction, c.name))} {c.unit}")
     arm = found.identified_armature()
     if arm is not None:
         folded = found.folded_armature()
