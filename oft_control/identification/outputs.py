@@ -112,9 +112,10 @@ def plant_table(urdf: str | None, friction, armature) -> str:
     if friction is not None:
         lines.append(f"friction_model = {json.dumps(friction.model)}")
         for c in COEFFICIENTS.values():                   # [plant] keys of the table
-            value = getattr(friction, c.name)
+            value = _one_if_shared(c, getattr(friction, c.name))
             if value is not None:
-                lines.append(f"{c.key} = {_toml_list(value)}")
+                lines.append(f"{c.key} = " + (f"{value:.6g}" if np.isscalar(value)
+                                              else _toml_list(value)))
     if armature is not None:
         lines.append(f"armature = {_toml_list(armature)}")
     return "\n".join(lines) + "\n"
@@ -128,12 +129,20 @@ def run_options(urdf: str | None, friction, armature) -> str:
     if friction is not None:
         parts.append(f"--friction-model {friction.model}")
         for c in COEFFICIENTS.values():                   # the flags of the table
-            value = getattr(friction, c.name)
+            value = _one_if_shared(c, getattr(friction, c.name))
             if value is not None:
                 parts.append(f"{c.flag} " + ",".join(f"{v:.6g}" for v in np.ravel(value)))
     if armature is not None:
         parts.append("--armature " + ",".join(f"{v:.6g}" for v in armature))
     return " ".join(parts)
+
+
+def _one_if_shared(coefficient, value):
+    """One number for a coefficient that may be shared (ε) when every joint has the same."""
+    if value is None or not coefficient.shared:
+        return value
+    flat = np.ravel(value)
+    return float(flat[0]) if np.all(flat == flat[0]) else value
 
 
 def _toml_list(values) -> str:
