@@ -32,7 +32,7 @@ from oft_control.model.catalog import load_robot
 from oft_control.experiments.run_spec import RunSpec, run
 
 ROOT = Path(__file__).resolve().parents[2]
-WIDTH, HEIGHT = 800, 600
+WIDTH, HEIGHT = 1280, 800
 # URDF colours of the two-link arm's moving bodies, as hues in degrees.
 LINK_HUES = {"link1 (blue)": 220.0, "link2 (orange)": 33.0, "tip (red)": 0.0}
 
@@ -51,7 +51,11 @@ def chromium() -> str:
     pytest.skip(reason)
 
 
-def screenshot(url: str, out: Path, tmp: Path) -> np.ndarray:
+LEGEND_BOX = (240, 120)
+"""Width and height, px, of the bottom-left corner that holds the page's legend."""
+
+
+def screenshot(url: str, out: Path, tmp: Path, blank_legend: bool = True) -> np.ndarray:
     """Render `url` in headless Chromium (the recipe of issue 4) and return RGB pixels."""
     from PIL import Image
 
@@ -64,7 +68,11 @@ def screenshot(url: str, out: Path, tmp: Path) -> np.ndarray:
            f"--screenshot={out}", url]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert out.is_file(), f"Chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-2000:]}"
-    return np.asarray(Image.open(out).convert("RGB"), dtype=float) / 255.0
+    img = np.asarray(Image.open(out).convert("RGB"), dtype=float) / 255.0
+    if blank_legend:      # the legend's swatches repeat the scene's colours: not the scene
+        img = img.copy()
+        img[-LEGEND_BOX[1]:, :LEGEND_BOX[0]] = 1.0
+    return img
 
 
 def hue_mask(img: np.ndarray, hue_deg: float, tol: float = 14.0) -> np.ndarray:
@@ -187,7 +195,7 @@ def test_scene_keyframes_match_forward_kinematics(two_link_dir, two_link_robot):
     idx, _ = frame_indices(result.t, 30.0)
     assert summary.n_frames == idx.size == 121
     for layer, qs in (("arm", result.q), ("ghost", result.q_desired)):
-        clip = clips[f"/meshcat/oft/{layer}/tip_0"]
+        clip = clips[f"/meshcat/oft/run0/{layer}/tip_0"]
         assert clip["fps"] == 30.0
         pos = next(tr for tr in clip["tracks"] if tr["name"] == ".position")
         assert len(pos["keys"]) == 121
@@ -196,11 +204,11 @@ def test_scene_keyframes_match_forward_kinematics(two_link_dir, two_link_robot):
             expected = fk_point(two_link_robot, qs[idx[k]], "tip")
             np.testing.assert_allclose(key["value"], expected, atol=1e-5)
     # The base never moves: it gets a fixed transform and no animation track.
-    assert "/meshcat/oft/arm/base_link_0" not in clips
+    assert "/meshcat/oft/run0/arm/base_link_0" not in clips
 
 
 def test_camera_sees_the_whole_motion(two_link_dir, two_link_robot):
-    """Every joint origin and tip position of the run projects inside an 800×600 view."""
+    """Every joint origin and tip position of the run projects inside a 1280×800 view."""
     result = load_result(two_link_dir)
     _, summary = scene_html(result)
     data = two_link_robot.model.createData()

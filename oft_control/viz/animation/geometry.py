@@ -10,8 +10,7 @@ import numpy as np
 from ...errors import RobotLoadError
 from ...model.robot import Robot
 
-log = logging.getLogger(__name__)
-from .options import DEFAULT_MESH_RGBA
+from .options import DEFAULT_MESH_RGBA, FLOOR_LINE_RGB, FLOOR_RGB, LINK_PALETTE
 
 log = logging.getLogger(__name__)
 
@@ -71,23 +70,33 @@ def _colour_int(rgb) -> int:
     return (r << 16) + (g << 8) + b
 
 
-def _add_geometry(vis, folder: str, gmodel, rgba=None) -> list[str]:
-    """Draw every object of `gmodel` under `folder`; return the node names in model order."""
+def link_colour(geom_obj) -> tuple[float, float, float, float]:
+    """RGBA of one visual: its URDF ``<material>`` colour if it has one, else the palette
+    colour of the joint that moves it (the fixed base: mid grey)."""
+    if geom_obj.overrideMaterial:     # the URDF gave this visual a <material> colour
+        return tuple(float(c) for c in geom_obj.meshColor)
+    if geom_obj.parentJoint == 0:
+        return DEFAULT_MESH_RGBA
+    return (*LINK_PALETTE[(geom_obj.parentJoint - 1) % len(LINK_PALETTE)], 1.0)
+
+
+def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False) -> list:
+    """Draw every object of `gmodel` under `folder` (in `link_colour`, or all in `rgba`;
+    with `moving_only` not those fixed to the world, e.g. a ghost's base, which would only
+    tint the arm's); return the node names in model order (None where nothing is drawn)."""
     import meshcat.geometry as mg
 
-    names = []
+    names: list = []
     for go in gmodel.geometryObjects:
+        if moving_only and go.parentJoint == 0:
+            names.append(None)
+            continue
         obj = _meshcat_geometry(go)
         node = f"{folder}/{go.name}"
         names.append(node)
         if obj is None:
             continue
-        if rgba is not None:
-            colour = rgba
-        elif go.overrideMaterial:     # the URDF gave this visual a <material> colour
-            colour = go.meshColor
-        else:                         # none given: Pinocchio's near-white would vanish on white
-            colour = DEFAULT_MESH_RGBA
+        colour = rgba if rgba is not None else link_colour(go)
         opacity = float(colour[3])
         if isinstance(obj, mg.Object):  # a point cloud (mesh without triangles)
             vis[node].set_object(obj)
@@ -100,17 +109,100 @@ def _add_geometry(vis, folder: str, gmodel, rgba=None) -> list[str]:
     return names
 
 
-def _line(points: np.ndarray, rgb, dash: float | None = None) -> object:
-    """A polyline through `points` (m); with `dash` (m) a dashed one drawn over everything
-    (no depth test, rendered after the opaque scene): where it coincides with another path,
-    its dashes stay on top and the other path shows in the gaps."""
+def _tube(points: np.ndarray, rgb, width: float, dash: float | None = None):
+    """A tube of diameter `width` (m) along the polyline `points` (m), flat `rgb`; with `dash`
+    (m) only every other `dash` of arc length, drawn over everything (no depth test, after the
+    opaque scene): where it meets the solid path, its dashes stay on top. None if < 2 points.
+
+    WebGL ignores a line's width (one pixel always), so the paths are thin meshes instead.
+    """
     import meshcat.geometry as mg
 
-    pts = np.asarray(points, dtype=np.float32)
-    if dash is None or len(pts) < 2:
-        return mg.Line(mg.PointsGeometry(pts.T), mg.LineBasicMaterial(color=_colour_int(rgb)))
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    on = np.floor(arc[:-1] / dash) % 2 == 0
-    segments = np.stack([pts[:-1][on], pts[1:][on]], axis=1).reshape(-1, 3)
-    material = mg.LineBasicMaterial(color=_colour_int(rgb), transparent=True, depthTest=False)
-    return mg.LineSegments(mg.PointsGeometry(segments.T), material)
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 2:
+        return None
+    pieces = [pts]
+    if dash is not None:
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        on = np.floor(arc[:-1] / dash) % 2 == 0
+        pieces, k = [], 0
+        while k < len(on):
+            if not on[k]:
+                k += 1
+                continue
+            j = k
+            while j < len(on) and on[j]:
+                j += 1
+            pieces.append(pts[k:j + 1])
+            k = j
+    vertices, faces = [], []
+    for piece in pieces:
+        rings = _rings(piece, width / 2)
+        base = sum(len(v) for v in vertices)
+        vertices.append(rings.reshape(-1, 3))
+        faces.append(_ring_faces(len(piece), rings.shape[1]) + base)
+    geometry = mg.TriangularMeshGeometry(np.vstack(vertices).astype(np.float32),
+                                         np.vstack(faces).astype(np.uint32))
+    material = mg.MeshBasicMaterial(color=_colour_int(rgb))
+    if dash is not None:
+        material = mg.MeshBasicMaterial(color=_colour_int(rgb), transparent=True,
+                                        depthTest=False)
+    return mg.Mesh(geometry, material)
+
+
+_SIDES = 6
+"""Sides of a path's tube."""
+
+
+def _rings(points: np.ndarray, radius: float) -> np.ndarray:
+    """(P, _SIDES, 3) vertices of rings of `radius` around each point, normal to the path."""
+    tangent = np.gradient(points, axis=0)
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    tangent = np.where(norm > 0, tangent / np.where(norm > 0, norm, 1.0), [[1.0, 0.0, 0.0]])
+    helper = np.where(np.abs(tangent[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    n1 = np.cross(tangent, helper)
+    n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
+    n2 = np.cross(tangent, n1)
+    ang = 2 * np.pi * np.arange(_SIDES) / _SIDES
+    return (points[:, None, :] + radius * (np.cos(ang)[None, :, None] * n1[:, None, :]
+                                           + np.sin(ang)[None, :, None] * n2[:, None, :]))
+
+
+def _ring_faces(n_rings: int, sides: int) -> np.ndarray:
+    """Triangles joining consecutive rings of `sides` vertices each."""
+    i = np.arange(n_rings - 1)[:, None] * sides
+    j = np.arange(sides)[None, :]
+    a, b = i + j, i + (j + 1) % sides
+    c, d = a + sides, b + sides
+    return np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                           np.stack([b, d, c], -1).reshape(-1, 3)])
+
+
+def nice_spacing(extent: float) -> float:
+    """A 1-2-5 × 10^k grid spacing, m, that cuts `extent` (m) into about 10 cells."""
+    raw = max(float(extent), 1e-6) / 10.0
+    power = 10.0 ** np.floor(np.log10(raw))
+    return float(min((m * power for m in (1.0, 2.0, 5.0, 10.0)), key=lambda s: abs(s - raw)))
+
+
+def _floor(vis, node: str, centre_xy, half_size: float, z: float) -> float:
+    """An opaque floor square at height `z` (m) with grid lines in both directions; returns
+    the grid spacing, m."""
+    import meshcat.geometry as mg
+
+    cx, cy = (float(c) for c in centre_xy)
+    spacing = nice_spacing(2 * half_size)
+    half = spacing * np.ceil(half_size / spacing)
+    x0, x1, y0, y1 = cx - half, cx + half, cy - half, cy + half
+    corners = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], np.float32)
+    quad = mg.TriangularMeshGeometry(corners, np.array([[0, 1, 2], [0, 2, 3]], np.uint32))
+    vis[f"{node}/plane"].set_object(quad, mg.MeshBasicMaterial(color=_colour_int(FLOOR_RGB)))
+    lift = z + 1e-3 * half                      # just above the plane: no z-fighting
+    xs = np.arange(x0, x1 + spacing / 2, spacing)
+    ys = np.arange(y0, y1 + spacing / 2, spacing)
+    segs = [[[x, y0, lift], [x, y1, lift]] for x in xs] + [[[x0, y, lift], [x1, y, lift]]
+                                                          for y in ys]
+    pts = np.asarray(segs, np.float32).reshape(-1, 3)
+    vis[f"{node}/grid"].set_object(mg.LineSegments(
+        mg.PointsGeometry(pts.T), mg.LineBasicMaterial(color=_colour_int(FLOOR_LINE_RGB))))
+    return spacing

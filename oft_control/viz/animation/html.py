@@ -6,12 +6,9 @@ import base64
 import logging
 from pathlib import Path
 
-
 from ...errors import ConfigError
 from ...results.sim_result import SimResult
 from ...model.robot import Robot
-
-log = logging.getLogger(__name__)
 from .frames import resolve_robot
 from .geometry import visual_models
 from .options import AnimationOptions
@@ -45,24 +42,41 @@ class _RecordingWindow:
 
         script = Path(VIEWER_ROOT, "main.min.js").read_text(encoding="utf-8")
         blobs = ",\n".join('"' + base64.b64encode(c).decode("ascii") + '"' for c in self.commands)
-        return _HTML_TEMPLATE.replace("{{MAIN_JS}}", script).replace("{{COMMANDS}}", blobs)
+        return page("<script>\n" + script + "\n</script>", "var commands = [\n" + blobs + "\n];\nreplay(commands);")
 
     def close(self) -> None:
         pass
 
 
 _HTML_TEMPLATE = (Path(__file__).resolve().parent / "template.html").read_text(encoding="utf-8")
-"""The offline page: meshcat's viewer script and the recorded commands are filled in."""
+"""The page (offline and live): meshcat's viewer script, oft's camera target, legend and
+labels, and how the commands arrive (replayed from the file, or over the websocket)."""
 
 
-def scene_html(result: SimResult, robot: Robot | str | Path | None = None,
-               options: AnimationOptions = AnimationOptions()) -> tuple[str, SceneSummary]:
-    """The self-contained HTML page of `result` and what it contains."""
+def page(viewer_script: str, boot: str) -> str:
+    """The page with `viewer_script` (a ``<script>`` element) and the `boot` statement."""
+    return _HTML_TEMPLATE.replace("{{BOOT}}", boot).replace("{{MAIN_JS}}", viewer_script)
+
+
+def _robots(results: list[SimResult], robot) -> list[Robot]:
+    robots = list(robot) if isinstance(robot, (list, tuple)) else [robot] * len(results)
+    if len(robots) != len(results):
+        raise ConfigError(f"{len(robots)} robots given for {len(results)} results")
+    return [resolve_robot(r, rb) for r, rb in zip(results, robots)]
+
+
+def scene_html(result: SimResult | list[SimResult], robot=None,
+               options: AnimationOptions = AnimationOptions(),
+               labels: list[str] | None = None) -> tuple[str, SceneSummary]:
+    """The self-contained HTML page of `result` (one run, or several on one clock) and what
+    it contains. `robot`: a `Robot`/name/URDF for all, a list (one per result), or None (each
+    result's recorded robot)."""
     import meshcat
 
-    robot = resolve_robot(result, robot)
+    results = list(result) if isinstance(result, (list, tuple)) else [result]
+    robots = _robots(results, robot)
     vis = meshcat.Visualizer(window=_RecordingWindow())
-    summary = build_scene(vis, result, robot, options)
+    summary = build_scene(vis, results, robots, options, labels)
     return vis.static_html(), summary
 
 
@@ -113,9 +127,11 @@ def check_html_robot(robot: Robot) -> Robot:
     return robot
 
 
-def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None = None,
-                options: AnimationOptions = AnimationOptions()) -> SceneSummary:
-    """Write the animation of `result` to one offline HTML file at `path` (atomically).
+def export_html(result: SimResult | list[SimResult], path: Path, robot=None,
+                options: AnimationOptions = AnimationOptions(),
+                labels: list[str] | None = None) -> SceneSummary:
+    """Write the animation of `result` (one run, or several on one clock: see `scene_html`)
+    to one offline HTML file at `path` (atomically).
 
     Only a new file or an earlier oft_control HTML file is written (`check_html_target`);
     a write error (disk full, …) raises `ConfigError` naming `path`, leaving no partial file.
@@ -123,8 +139,8 @@ def export_html(result: SimResult, path: Path, robot: Robot | str | Path | None 
     from ...results import atomic
 
     path = check_html_target(path)
-    html, summary = scene_html(result, robot, options)
+    html, summary = scene_html(result, robot, options, labels)
     atomic.write_file(path, html.encode("utf-8"), ConfigError)
-    log.info("wrote %s (%.0f kB, %d frames at %.1f frames/s)", path, path.stat().st_size / 1e3,
-             summary.n_frames, summary.fps)
+    log.info("wrote %s (%.0f kB, %d run(s), %d frames at %.1f frames/s)", path,
+             path.stat().st_size / 1e3, len(summary.runs), summary.n_frames, summary.fps)
     return summary
