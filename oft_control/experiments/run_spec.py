@@ -295,14 +295,17 @@ def run(spec: RunSpec) -> SimResult:
     return simulate_built(build_run(spec))
 
 
-def simulate_built(built: BuiltRun) -> SimResult:
-    """Simulate a run made by `build_run` (on its plant: the Pinocchio or the MuJoCo engine)."""
+def simulate_built(built: BuiltRun, on_step=None) -> SimResult:
+    """Simulate a run made by `build_run` (on its plant: the Pinocchio or the MuJoCo engine);
+    `on_step(t, q)` observes it as it advances (see `simulation.simulate`)."""
     config = {"run_spec": built.spec.to_dict(),
               "peak_required_torque_Nm": built.peak_required_torque.tolist()}
     if built.spec.plant.engine == "mujoco":
         from ..simulation.loop_mujoco import simulate_mujoco
-        return simulate_mujoco(built.plant, built.controller, built.options, config=config)
-    return simulate(built.plant, built.controller, built.options, config=config)
+        return simulate_mujoco(built.plant, built.controller, built.options, config=config,
+                               on_step=on_step)
+    return simulate(built.plant, built.controller, built.options, config=config,
+                    on_step=on_step)
 
 
 def fresh_result_dir(root: Path, label: str) -> Path:

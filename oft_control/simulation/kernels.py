@@ -35,6 +35,7 @@ if (LAST_ABOVE, SUM_SQ, FINAL, AFTER, SATURATED, SAMPLES, PEAK_CMD) != tuple(ran
     # file changes: a new metrics.STREAM_FIELDS layout must be written here too.
     raise RuntimeError("results.metrics.STREAM_FIELDS changed; update _accumulate and this "
                        "check in oft_control/simulation/kernels.py with it")
+from .options import on_step_every
 from .sensor import MeasurementNoise, SensorModel
 
 log = logging.getLogger(__name__)
@@ -506,8 +507,10 @@ def _member_parameters(controller, limit: np.ndarray) -> np.ndarray:
 
 
 def integrate(plan, controllers, plant, q, v, z, seeds, raw, threads: int = 1,
-              keep_log: bool = True, streaming: bool = False, noise_block: int = 1024):
-    """Run the loop of `loop_numpy.NumpyLoop` with the compiled kernel.
+              keep_log: bool = True, streaming: bool = False, noise_block: int = 1024,
+              on_step=None):
+    """Run the loop of `loop_numpy.NumpyLoop` with the compiled kernel (`on_step(t, q)`:
+    see `simulation.simulate`; one member only).
 
     One member uses ``pin.aba``; several use ``pin.abaInParallel(threads, ModelPool)``.
     Fills and returns `raw` (log rows, statuses, metric accumulators, wall time).
@@ -517,7 +520,7 @@ def integrate(plan, controllers, plant, q, v, z, seeds, raw, threads: int = 1,
     chunk = view["chunk"]
     _initial_state(view, plan, raw, q, v, z)
     noise = _noise(plan, seeds, chunk) if plan.per_sample else None
-    raw.wall_time_s = _loop(plan, ci, f, view, plant.robot, nb, threads, noise, chunk)
+    raw.wall_time_s = _loop(plan, ci, f, view, plant.robot, nb, threads, noise, chunk, on_step)
     raw.backend = "numba"
     _unpack(raw, view, keep_log, n, nz)
     return raw
@@ -545,7 +548,7 @@ def _noise(plan, seeds, chunk: int):
                             plan.n, seeds=seeds, block=chunk)
 
 
-def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk) -> float:
+def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk, on_step=None) -> float:
     """The time loop: one kernel call and one ABA call per RK4 stage; returns its wall time."""
     qs, vs, ta = view["plant"]
     m, steps = plan.per_sample, plan.steps
@@ -559,6 +562,9 @@ def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk) -> float:
         qsT, vsT, taT, accT = qs.T, vs.T, ta.T, acc.T
         par_aba = pin.abaInParallel
     stage = _stage
+    every, h = on_step_every(plan.h), plan.h
+    if on_step is not None and nb != 1:
+        raise ConfigError("on_step observes one run, not a batch")
     a = np.zeros(nb * plan.n)
     start = time.perf_counter()
     with np.errstate(all="ignore"):
@@ -568,6 +574,8 @@ def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk) -> float:
                 view["noise"][:] = noise.values
             if stage(k, 0, ci, f, a) == 0 or k == steps:
                 break
+            if on_step is not None and k % every == 0:
+                on_step(k * h, q1)          # the plant's q at the start of step k
             if nb == 1:                     # unrolled: this loop is the whole cost of a run
                 stage(k, 1, ci, f, aba(model, data, q1, v1, t1, world))
                 stage(k, 2, ci, f, aba(model, data, q1, v1, t1, world))
@@ -596,7 +604,8 @@ def _unpack(raw, view, keep_log: bool, n: int, nz: int) -> None:
     raw.stream[:] = view["metrics"]
 
 
-def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block: int = 1024):
+def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block: int = 1024,
+                       on_step=None):
     """The sampled-data loop of one member with the compiled law and another engine's plant
     step (``engine.reset(q, v)``, ``engine.step(τ)``, ``engine.state() -> (q, v)``, e.g. the
     MuJoCo plant): per step one kernel call per RK4 stage of z and one engine step with
@@ -613,6 +622,7 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
     engine.reset(q[0], v[0])
     q_now, v_now = np.array(q[0], float), np.array(v[0], float)
     stage, step, state = _stage_external, engine.step, engine.state
+    every = on_step_every(plan.h)
     start = time.perf_counter()
     with np.errstate(all="ignore"):
         for k in range(plan.steps + 1):
@@ -623,6 +633,8 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
                 q_now, v_now = state()
             if stage(k, 0, ci, f, q_now, v_now, zero) == 0 or k == plan.steps:
                 break
+            if on_step is not None and k % every == 0:
+                on_step(k * plan.h, q_now)
             stage(k, 1, ci, f, q_now, v_now, zero)
             stage(k, 2, ci, f, q_now, v_now, zero)
             stage(k, 3, ci, f, q_now, v_now, zero)

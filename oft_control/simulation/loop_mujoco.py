@@ -37,8 +37,10 @@ log = logging.getLogger(__name__)
 class MujocoLoop(NumpyLoop):
     """`NumpyLoop` whose plant step is ``mj_step`` of a `MujocoPlant`."""
 
-    def __init__(self, plan, ctrl, plant: MujocoPlant, raw, noise=None, post_sample=None):
-        super().__init__(plan, ctrl, None, raw, noise=noise, post_sample=post_sample)
+    def __init__(self, plan, ctrl, plant: MujocoPlant, raw, noise=None, post_sample=None,
+                 on_step=None):
+        super().__init__(plan, ctrl, None, raw, noise=noise, post_sample=post_sample,
+                         on_step=on_step)
         if plan.per_sample < 1:
             raise ConfigError("the MuJoCo loop needs a sampled-data plan (steps per sample ≥ 1)")
         if abs(plant.dt - plan.h) > 1e-15 * max(1.0, plan.h):
@@ -72,7 +74,7 @@ class MujocoLoop(NumpyLoop):
 def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
                     options: SimulationOptions | None = None, *, viscous=None, coulomb=None,
                     armature=None, regressor: Regressor | None = None,
-                    config: dict | None = None) -> SimResult:
+                    config: dict | None = None, on_step=None) -> SimResult:
     """Run the sampled-data closed loop on MuJoCo and return the logged `SimResult`.
 
     Args:
@@ -83,7 +85,7 @@ def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
             step h = T_s/m of `SimulationOptions.effective_dt`.
         viscous, coulomb, armature: f_v (N·m·s/rad), f_c (N·m), J_m (kg·m²) per joint, when
             `robot` is a `Robot` (see `MujocoPlant`).
-        regressor, config: as for `simulate`.
+        regressor, config, on_step: as for `simulate`.
     """
     plant_desc = as_plant(robot)
     robot = plant_desc.robot
@@ -107,12 +109,12 @@ def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
     q, v, z = initial_conditions(plan, [controller], [options])
     if compiled:
         raw = kernels.integrate_external(plan, controller, plant, q, v, z, options.sensor.seed,
-                                         new_raw(plan, 1))
+                                         new_raw(plan, 1), on_step=on_step)
     else:
         rows = reference_rows(plan.ref)
         loop = MujocoLoop(plan, controller_function(controller, rows), plant,
                           new_raw(plan, 1), noise=MeasurementNoise(options.sensor, plan.n),
-                          post_sample=post_sample_function(controller, rows))
+                          post_sample=post_sample_function(controller, rows), on_step=on_step)
         raw = loop.run(State(q[0], v[0], z[0], None))
     result = build_result(plan, raw, 0, plant_desc, controller, options, regressor, config)
     result.config["plant"] = {**result.config["plant"], **plant.config()}

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..results.metrics import accumulate
+from .options import on_step_every
 from .plan import Plan, RawRun
 from .sensor import MeasurementNoise, quantize
 
@@ -54,8 +55,10 @@ class NumpyLoop:
 
     def __init__(self, plan: Plan, ctrl, accel, raw: RawRun, lag=None,
                  noise: MeasurementNoise | None = None, post_sample=None,
-                 keep_log: bool = True, streaming: bool = False) -> None:
+                 keep_log: bool = True, streaming: bool = False, on_step=None) -> None:
         self.plan, self.ctrl, self.accel, self.lag, self.raw = plan, ctrl, accel, lag, raw
+        self.on_step = on_step                # on_step(t, q) every `on_step_every` steps
+        self.on_step_every = on_step_every(plan.h)
         self.noise, self.post_sample = noise, post_sample
         self.keep_log, self.streaming = keep_log, streaming
         self.limit, self.h, self.m = plan.limit, plan.h, plan.per_sample
@@ -203,6 +206,8 @@ class NumpyLoop:
             for k in range(self.plan.steps + 1):
                 tc, sat, zd1, s = self.control(k, s)
                 self.observe(k, s, tc, self.applied(s, sat))
+                if self.on_step is not None and k % self.on_step_every == 0:
+                    self.on_step(k * self.h, s.q)
                 if k == self.plan.steps:
                     break
                 new = self.rk4_step(k, s, self.derivatives(s, sat, zd1))

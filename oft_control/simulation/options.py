@@ -13,6 +13,9 @@ BACKENDS = ("auto", "numba", "numpy")
 """Valid values of `SimulationOptions.backend`."""
 MAX_STEPS = 1e9
 """Largest number of RK4 steps of one run (a guard against typos such as dt = 1e-30)."""
+ON_STEP_PERIOD_S = 0.01
+"""How often (simulated time, s) a run's ``on_step(t, q)`` observer is called (e.g. a live
+view of the arm; the observer throttles itself further)."""
 MAX_RUN_BYTES = 4 * 2 ** 30
 """Largest memory a run (or a batch) may ask for up front: log, reference grid, delay line."""
 
@@ -136,3 +139,8 @@ class SimulationOptions:
             if out[name] is not None:
                 out[name] = [float(x) for x in np.asarray(out[name], float)]
         return out
+
+
+def on_step_every(h: float) -> int:
+    """Steps between two calls of an ``on_step`` observer for a step `h` (s)."""
+    return max(1, int(round(ON_STEP_PERIOD_S / h)))

@@ -120,10 +120,10 @@ def check_step(controller: Controller, options: SimulationOptions) -> None:
 
 def integrate_numpy(plan: Plan, ctrl, accel, q, v, z, noise: MeasurementNoise | None,
                     raw: RawRun, keep_log: bool = True, streaming: bool = False,
-                    post_sample=None, lag=None, w=None) -> RawRun:
+                    post_sample=None, lag=None, w=None, on_step=None) -> RawRun:
     """The numpy loop (`loop_numpy.NumpyLoop`) from (q, v, z[, w]) for one member or a batch."""
     loop = NumpyLoop(plan, ctrl, accel, raw, lag=lag, noise=noise, post_sample=post_sample,
-                     keep_log=keep_log, streaming=streaming)
+                     keep_log=keep_log, streaming=streaming, on_step=on_step)
     return loop.run(State(q, v, z, w))
 
 
@@ -134,7 +134,7 @@ def lag_function(plant: PinocchioPlant):
 
 def simulate(robot: Robot | PinocchioPlant, controller: Controller,
              options: SimulationOptions | None = None, regressor: Regressor | None = None,
-             config: dict | None = None) -> SimResult:
+             config: dict | None = None, on_step=None) -> SimResult:
     """Run the closed loop and return the logged `SimResult`.
 
     Args:
@@ -146,6 +146,10 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
         regressor: used to express the plant's true parameters θ (for evaluation only);
             defaults to the controller's own regressor, if it has one.
         config: extra entries stored in the result's configuration.
+        on_step: ``on_step(t, q)`` called as the run advances, every
+            `options.ON_STEP_PERIOD_S` of simulated time (t in s, q the plant's joint
+            positions in rad, a view valid during the call only), e.g. to draw the arm live.
+            The loop does nothing else for it: its cost is the observer's own.
     """
     plant = as_plant(robot)
     robot = plant.robot
@@ -159,7 +163,8 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
     raw = new_raw(plan, 1)
     if backend == "numba":
         from . import kernels
-        raw = kernels.integrate(plan, [controller], plant, q, v, z, [options.sensor.seed], raw)
+        raw = kernels.integrate(plan, [controller], plant, q, v, z, [options.sensor.seed], raw,
+                                on_step=on_step)
     else:
         noise = MeasurementNoise(options.sensor, plan.n) if plan.per_sample else None
         rows = reference_rows(plan.ref)
@@ -167,7 +172,8 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
         raw = integrate_numpy(plan, controller_function(controller, rows),
                               plant.accelerations(), q[0], v[0], z[0], noise, raw,
                               post_sample=post_sample_function(controller, rows),
-                              lag=lag_function(plant), w=None if w is None else w[0])
+                              lag=lag_function(plant), w=None if w is None else w[0],
+                              on_step=on_step)
     return build_result(plan, raw, 0, plant, controller, options, regressor, config)
 
 
