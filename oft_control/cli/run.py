@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..controllers.preset_files import bundled_preset_names
 from ..controllers.registry import CONTROLLER_NAMES
+from ..errors import ConfigError
 from .animate import html_line
 from .args import (
     add_plant_arguments,
@@ -80,6 +81,17 @@ def add_parser(sub) -> None:
     p.add_argument("--html", type=Path, default=None, metavar="FILE",
                    help="also write the run's animation as one offline HTML file")
     add_plant_arguments(p)
+    g = p.add_argument_group("live view (meshcat on 127.0.0.1)")
+    g.add_argument("--live", action="store_true",
+                   help="draw the arm in the browser while the run computes, then serve the "
+                        "finished animation until Ctrl-C")
+    g.add_argument("--live-pace", type=positive_float, default=None, metavar="X",
+                   help="with --live: at most X simulated seconds per second (1: real time; "
+                        "default: as fast as the run computes)")
+    g.add_argument("--port", type=int, default=None,
+                   help="with --live: web port (default: the first free one from 7000)")
+    g.add_argument("--serve-for", type=positive_float, default=None, metavar="S",
+                   help="with --live: stop serving S seconds after the run (default: Ctrl-C)")
     p.set_defaults(func=cmd_run)
 
 
@@ -112,9 +124,10 @@ def cmd_run(args) -> int:
         check_html_robot(built.robot)
     times["build"] = time.perf_counter() - start
     log.info("build: %.2f s (robot, regressor, trajectory, feasibility check)", times["build"])
+    live = _start_live(args, built)
     _stage(f"simulating {spec.duration:g} s …")
     mark = time.perf_counter()
-    result = simulate_built(built)
+    result = simulate_built(built, on_step=live.stream if live else None)
     times["simulation"] = time.perf_counter() - mark
     log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
     figures = None
@@ -142,7 +155,46 @@ def cmd_run(args) -> int:
         _stage(f"writing the animation {args.html} …")
         summary = export_html(result, args.html, robot=built.robot)
         print(html_line(args.html, summary))
+    if live is not None:
+        _finish_live(live, args, result, times["simulation"])
     return 0 if result.status == "ok" else 1
+
+
+def _start_live(args, built):
+    """With ``--live``: the live server, started (and its URL printed) before the run."""
+    if not args.live:
+        for flag in ("live_pace", "port", "serve_for"):
+            if getattr(args, flag) is not None:
+                raise ConfigError(f"--{flag.replace('_', '-')} needs --live")
+        return None
+    import numpy as np
+
+    from ..viz.animation import check_html_robot
+    from ..viz.animation.live import LiveRun
+
+    check_html_robot(built.robot)
+    q0 = built.trajectory.evaluate(0.0).q.reshape(-1)
+    if built.options.q0_offset is not None:
+        q0 = q0 + np.asarray(built.options.q0_offset, float)
+    live = LiveRun(built.robot, built.trajectory, q0, built.options.duration, port=args.port,
+                   pace=args.live_pace)
+    print(f"live view on 127.0.0.1 only: {live.url} (the arm moves as the run computes)",
+          flush=True)
+    return live
+
+
+def _finish_live(live, args, result, sim_wall_s: float) -> None:
+    """After the run: say what the live view cost, then serve the finished animation."""
+    print(live.overhead(sim_wall_s), flush=True)
+
+    def ready(url, summary) -> None:
+        print(f"the finished run is playable at {url} ({summary.n_frames} frames at "
+              f"{summary.fps:g} frames/s); press Ctrl-C to stop", flush=True)
+
+    try:
+        live.finish(result, serve_for_s=args.serve_for, on_ready=ready)
+    except KeyboardInterrupt:
+        print("oft run: live view stopped", file=sys.stderr)
 
 
 def _sensor_text(sensor) -> str:

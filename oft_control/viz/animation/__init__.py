@@ -1,9 +1,11 @@
 """Browser animation of a `SimResult` with meshcat: a live scene on a loopback server, or one
 self-contained offline HTML file.
 
-The scene shows the arm as simulated (the URDF's visual geometry and colours), a translucent
-grey *ghost* of the desired trajectory q_d(t), the path of the tip (purple: simulated, green:
-desired) and a camera that frames the whole motion. Motion is a meshcat ``Animation`` decimated
+The scene shows the arm as simulated (the URDF's visual geometry and colours, else one colour
+per link) standing on a floor, a translucent cyan *ghost* of the desired trajectory q_d(t),
+the path of the tip (purple solid: simulated, green dashed: desired), a legend, and a camera
+aimed at the motion that frames all of it. Several runs on one clock share a page, side by
+side or overlaid in per-run colours. Motion is a meshcat ``Animation`` decimated
 to at most `AnimationOptions.fps` frames per second, so the browser plays it in real time and
 the meshcat panel ("Open Controls" → Animations) has play/pause and a time scrubber.
 
@@ -21,9 +23,10 @@ never outlives us: it is terminated in a ``finally``/``atexit``/SIGTERM handler,
 itself exits when its parent dies (``PR_SET_PDEATHSIG`` on Linux plus a parent-pid watchdog).
 
 The package: `options` (AnimationOptions, colours), `frames` (which robot, tip frame,
-decimation), `geometry` (meshes), `camera`, `scene` (build_scene), `html` (offline file; the
-page template is ``template.html``), `server` (the live loopback server; ``python -m
-oft_control.viz.animation.server --serve`` is its child process).
+decimation), `tracks` (runs on one clock, poses), `geometry` (meshes, tubes, floor),
+`camera`, `scene` (build_scene), `page` (the page, ``template.html``), `html` (offline file),
+`server` (the live loopback server; ``python -m oft_control.viz.animation.server --serve`` is
+its child process), `live` (a run drawn while it computes).
 """
 
 from ..._lazy import attach
@@ -36,6 +39,8 @@ _EXPORTS = {
     "check_html_target": "html", "check_html_robot": "html", "written_by_oft": "html",
     "HTML_MARKER": "html", "MeshcatServer": "server", "connect": "server",
     "serve_live": "server", "LOOPBACK": "options", "DEFAULT_WEB_PORT": "options",
+    "resolve_robots": "frames", "RunSummary": "scene", "live_viewer": "server",
+    "serve_until": "server", "LiveStream": "live", "check_shared_clock": "tracks",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = attach(globals(), _EXPORTS)

@@ -15,8 +15,6 @@ from ...model.catalog import load_robot
 
 log = logging.getLogger(__name__)
 
-log = logging.getLogger(__name__)
-
 
 # --- robot and frames -----------------------------------------------------------------------
 
@@ -71,6 +69,16 @@ def resolve_robot(result: SimResult, robot: Robot | str | Path | None = None) ->
         raise ResultError(f"the result has {n} joint positions per sample but robot "
                           f"{chosen.name!r} has nq = {chosen.nq}; pass the right --robot")
     return chosen
+
+
+def resolve_robots(results: list[SimResult], robot=None) -> list[Robot]:
+    """`resolve_robot` of each result: `robot` is one for all (a `Robot`, name, URDF or None:
+    each result's recorded robot) or a list with one per result."""
+    robots = list(robot) if isinstance(robot, (list, tuple)) else [robot] * len(results)
+    if len(robots) != len(results):
+        raise ConfigError(f"{len(robots)} robots given for {len(results)} results; give one "
+                          f"for all or one per result")
+    return [resolve_robot(r, rb) for r, rb in zip(results, robots)]
 
 
 def check_robot_files(info: dict, robot: Robot) -> Robot:

@@ -81,7 +81,8 @@ def link_colour(geom_obj) -> tuple[float, float, float, float]:
 
 
 def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False) -> list:
-    """Draw every object of `gmodel` under `folder` (in `link_colour`, or all in `rgba`;
+    """Draw every object of `gmodel` under `folder` (in `link_colour`, or the moving ones in
+    `rgba`;
     with `moving_only` not those fixed to the world, e.g. a ghost's base, which would only
     tint the arm's); return the node names in model order (None where nothing is drawn)."""
     import meshcat.geometry as mg
@@ -96,7 +97,7 @@ def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False
         names.append(node)
         if obj is None:
             continue
-        colour = rgba if rgba is not None else link_colour(go)
+        colour = rgba if rgba is not None and go.parentJoint != 0 else link_colour(go)
         opacity = float(colour[3])
         if isinstance(obj, mg.Object):  # a point cloud (mesh without triangles)
             vis[node].set_object(obj)

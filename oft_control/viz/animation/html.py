@@ -9,9 +9,10 @@ from pathlib import Path
 from ...errors import ConfigError
 from ...results.sim_result import SimResult
 from ...model.robot import Robot
-from .frames import resolve_robot
+from .frames import resolve_robots
 from .geometry import visual_models
 from .options import AnimationOptions
+from .page import page
 from .scene import SceneSummary, build_scene
 
 log = logging.getLogger(__name__)
@@ -48,23 +49,6 @@ class _RecordingWindow:
         pass
 
 
-_HTML_TEMPLATE = (Path(__file__).resolve().parent / "template.html").read_text(encoding="utf-8")
-"""The page (offline and live): meshcat's viewer script, oft's camera target, legend and
-labels, and how the commands arrive (replayed from the file, or over the websocket)."""
-
-
-def page(viewer_script: str, boot: str) -> str:
-    """The page with `viewer_script` (a ``<script>`` element) and the `boot` statement."""
-    return _HTML_TEMPLATE.replace("{{BOOT}}", boot).replace("{{MAIN_JS}}", viewer_script)
-
-
-def _robots(results: list[SimResult], robot) -> list[Robot]:
-    robots = list(robot) if isinstance(robot, (list, tuple)) else [robot] * len(results)
-    if len(robots) != len(results):
-        raise ConfigError(f"{len(robots)} robots given for {len(results)} results")
-    return [resolve_robot(r, rb) for r, rb in zip(results, robots)]
-
-
 def scene_html(result: SimResult | list[SimResult], robot=None,
                options: AnimationOptions = AnimationOptions(),
                labels: list[str] | None = None) -> tuple[str, SceneSummary]:
@@ -74,7 +58,7 @@ def scene_html(result: SimResult | list[SimResult], robot=None,
     import meshcat
 
     results = list(result) if isinstance(result, (list, tuple)) else [result]
-    robots = _robots(results, robot)
+    robots = resolve_robots(results, robot)
     vis = meshcat.Visualizer(window=_RecordingWindow())
     summary = build_scene(vis, results, robots, options, labels)
     return vis.static_html(), summary

@@ -126,8 +126,10 @@ def build_scene(vis, result: SimResult | list[SimResult], robot: Robot | list[Ro
         vis[folder].set_transform(shift)
         colour = RUN_PALETTE[i % len(RUN_PALETTE)] if overlay else None
         arm_nodes = _add_geometry(vis, f"{folder}/arm", visual,
-                                  None if colour is None else (*colour, 1.0))
+                                  None if colour is None else (*colour, 1.0),
+                                  moving_only=overlay and i > 0)   # one base when overlaid
         _animate(vis, anim, arm_nodes, arm, frames)
+        arm_nodes = [n for n in arm_nodes if n is not None]
         ghost_nodes: list[str] = []
         draw_ghost = options.ghost and (not shared_ghost or i == 0)
         if draw_ghost:

@@ -15,15 +15,9 @@ import threading
 import time
 from pathlib import Path
 
-
 from ...errors import ConfigError, ViewerError
 from ...results.sim_result import SimResult
-from ...model.robot import Robot
-
-log = logging.getLogger(__name__)
-from .frames import resolve_robot
 from .options import LOOPBACK, AnimationOptions
-from .scene import SceneSummary, build_scene
 
 log = logging.getLogger(__name__)
 
@@ -144,20 +138,12 @@ def connect(server: MeshcatServer, timeout_s: float = 20.0):
     return vis
 
 
-def serve_live(result: SimResult, robot: Robot | str | Path | None = None,
-               port: int | None = None, serve_for_s: float | None = None,
-               options: AnimationOptions = AnimationOptions(), on_ready=None) -> SceneSummary:
-    """Serve the animation of `result` on http://127.0.0.1:PORT/static/ until Ctrl-C.
-
-    `on_ready(url, summary)` is called once the scene is on the server (the CLI prints the
-    URL). Returns after `serve_for_s` seconds if given. The server process is stopped on every
-    way out (normal return, Ctrl-C, SIGTERM, an exception).
-    """
-    import zmq
-
-    robot = resolve_robot(result, robot)
-    # Ctrl-C, SIGTERM and SIGHUP all end the serving loop through KeyboardInterrupt, so the
-    # `finally` below stops the server (SIGINT too, even where a shell started us ignoring it).
+@contextlib.contextmanager
+def live_viewer(port: int | None = None):
+    """``with live_viewer() as (server, vis)``: a loopback meshcat server and a visualizer
+    connected to it. Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt inside the block (so
+    a shell that started us ignoring SIGINT still stops us), and the server is stopped on
+    every way out (normal exit, Ctrl-C, a signal, an exception)."""
     stop_signals = [s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None))
                     if s is not None]
     in_main = threading.current_thread() is threading.main_thread()
@@ -167,24 +153,56 @@ def serve_live(result: SimResult, robot: Robot | str | Path | None = None,
     server = MeshcatServer(port)
     try:
         server.start()
-        vis = connect(server)
-        try:
-            summary = build_scene(vis, result, robot, options)
-        except zmq.error.Again:
-            raise ViewerError("the meshcat server stopped answering while the scene was "
-                              "sent") from None
-        if on_ready is not None:
-            on_ready(server.web_url, summary)
-        start = time.monotonic()
-        while serve_for_s is None or time.monotonic() - start < serve_for_s:
-            if not server.alive():
-                raise ViewerError("the meshcat server exited unexpectedly")
-            time.sleep(0.1)
-        return summary
+        yield server, connect(server)
     finally:
         server.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def serve_until(server: MeshcatServer, serve_for_s: float | None) -> None:
+    """Keep `server` serving for `serve_for_s` seconds (None: until KeyboardInterrupt)."""
+    start = time.monotonic()
+    while serve_for_s is None or time.monotonic() - start < serve_for_s:
+        if not server.alive():
+            raise ViewerError("the meshcat server exited unexpectedly")
+        time.sleep(0.1)
+
+
+def draw_scene(vis, results, robots, options, labels=None):
+    """`build_scene` on a live visualizer; a server that stops answering is a `ViewerError`."""
+    import zmq
+
+    from .scene import build_scene
+
+    try:
+        return build_scene(vis, results, robots, options, labels)
+    except zmq.error.Again:
+        raise ViewerError("the meshcat server stopped answering while the scene was "
+                          "sent") from None
+
+
+def serve_live(result: SimResult | list[SimResult], robot=None,
+               port: int | None = None, serve_for_s: float | None = None,
+               options: AnimationOptions = AnimationOptions(), on_ready=None,
+               labels: list[str] | None = None):
+    """Serve the animation of `result` (one run, or several on one clock) on
+    http://127.0.0.1:PORT/static/ until Ctrl-C.
+
+    `on_ready(url, summary)` is called once the scene is on the server (the CLI prints the
+    URL). Returns the `SceneSummary` after `serve_for_s` seconds if given. The server process
+    is stopped on every way out (normal return, Ctrl-C, SIGTERM, an exception).
+    """
+    from .frames import resolve_robots
+
+    results = list(result) if isinstance(result, (list, tuple)) else [result]
+    robots = resolve_robots(results, robot)
+    with live_viewer(port) as (server, vis):
+        summary = draw_scene(vis, results, robots, options, labels)
+        if on_ready is not None:
+            on_ready(server.web_url, summary)
+        serve_until(server, serve_for_s)
+        return summary
 
 
 def _raise_keyboard_interrupt(signum, frame) -> None:
@@ -205,13 +223,26 @@ def _server_main(argv: list[str]) -> int:
 
     _die_with_parent(args.parent_pid)
     import tornado.ioloop
+    import tornado.web
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    from .page import live_page
+
+    html = live_page()
+
+    class OftPage(tornado.web.RequestHandler):
+        """oft's page (legend, labels, orbit target) instead of meshcat's index.html."""
+
+        def get(self) -> None:
+            self.set_header("Cache-Control", "no-store")
+            self.write(html)
 
     class LoopbackBridge(ZMQWebSocketBridge):
         """meshcat's bridge with the web server bound to 127.0.0.1 (0.3.2 binds all)."""
 
         def make_app(self):
             app = super().make_app()
+            app.add_handlers(r".*", [(r"/static/(?:index\.html)?", OftPage)])   # tried first
             listen = app.listen
 
             def listen_loopback(port, **kwargs):
