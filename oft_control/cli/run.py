@@ -156,7 +156,7 @@ def cmd_run(args) -> int:
         summary = export_html(result, args.html, robot=built.robot)
         print(html_line(args.html, summary))
     if live is not None:
-        _finish_live(live, args, result, times["simulation"])
+        _finish_live(live, args, result)
     return 0 if result.status == "ok" else 1
 
 
@@ -183,9 +183,9 @@ def _start_live(args, built):
     return live
 
 
-def _finish_live(live, args, result, sim_wall_s: float) -> None:
+def _finish_live(live, args, result) -> None:
     """After the run: say what the live view cost, then serve the finished animation."""
-    print(live.overhead(sim_wall_s), flush=True)
+    print(live.overhead(result.wall_time_s), flush=True)
 
     def ready(url, summary) -> None:
         print(f"the finished run is playable at {url} ({summary.n_frames} frames at "

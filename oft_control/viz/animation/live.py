@@ -50,7 +50,7 @@ class LiveStream:
 
     def __init__(self, vis, robot: Robot, desired_t: np.ndarray, desired_q: np.ndarray,
                  q0: np.ndarray, duration_s: float, options: AnimationOptions = AnimationOptions(),
-                 rate_hz: float = 25.0, pace: float | None = None) -> None:
+                 rate_hz: float = 20.0, pace: float | None = None) -> None:
         import pinocchio as pin
 
         options = options.validated()
@@ -85,7 +85,8 @@ class LiveStream:
         half = 0.5 * float(max(hi[0] - lo[0], hi[1] - lo[1])) + 0.25 * float(np.ptp(world, 0).max())
         _floor(vis, f"{ROOT}/floor", (lo[:2] + hi[:2]) / 2, max(half, 0.1),
                min(ghost.lowest_z, arm0.lowest_z))
-        _set_camera(vis, fit_camera(world))
+        self.camera = fit_camera(world)
+        _set_camera(vis, self.camera)
         colours = list(dict.fromkeys(_css(link_colour(go)) for go in self.visual.geometryObjects))
         items = [{"kind": "arm", "colours": colours[:6], "text": "arm, as it is computed"}]
         if self.ghost_model is not None:
@@ -99,14 +100,25 @@ class LiveStream:
         self._gdata = self.visual.createData()
         self._ghost_data = ghost_model.createData()
         self._pin = pin
+        self._paths = {n: vis[n].path for n in self.arm_nodes + self.ghost_nodes if n is not None}
         self.updates, self.busy_s, self.last_t = 0, 0.0, -1.0
         self._last_sent = -np.inf
         self._started: float | None = None
+        self._pending = False
         self.status("waiting for the run to start")
 
     def status(self, text: str) -> None:
         """Show `text` above the page's legend."""
+        self.flush()
         self.vis[STATUS_NODE].set_property("oft_status", text)
+
+    def flush(self) -> None:
+        """Wait for the server's answer to the last update (before sending anything else)."""
+        if self._pending:
+            from .server import collect_answer
+
+            collect_answer(self.vis)
+            self._pending = False
 
     def __call__(self, t: float, q: np.ndarray) -> None:
         """The ``on_step`` observer: draw the arm at q (rad) and the ghost at q_d(t)."""
@@ -121,25 +133,37 @@ class LiveStream:
         if now - self._last_sent < self.period_s:
             return
         self._last_sent = now
-        self._draw(t, np.asarray(q, float))
-        self.busy_s += time.perf_counter() - now
+        self.draw(t, q)
 
-    def _draw(self, t: float, q: np.ndarray) -> None:
+    def draw(self, t: float, q: np.ndarray) -> None:
+        """Draw the arm at q (rad) and the ghost at q_d(t) now (not throttled)."""
+        start = time.perf_counter()
+        q = np.asarray(q, float)
+        from meshcat.commands import SetProperty, SetTransform
+
+        from .server import send_batch
+
         pin, model, data = self._pin, self._model, self._data
         layers = [(self.arm_nodes, self.visual, self._gdata, q)]
         if self.ghost_model is not None:
             k = int(np.clip(np.searchsorted(self.desired_t, t), 0, len(self.desired_t) - 1))
             layers.append((self.ghost_nodes, self.ghost_model, self._ghost_data,
                            self.desired_q[k]))
+        commands = []
         for nodes, gmodel, gdata, qk in layers:
             pin.forwardKinematics(model, data, qk)
             pin.updateGeometryPlacements(model, data, gmodel, gdata)
             for j, (node, go) in enumerate(zip(nodes, gmodel.geometryObjects)):
                 if node is not None and go.parentJoint != 0:
-                    self.vis[node].set_transform(gdata.oMg[j].homogeneous)
-        self.status(f"computing: t = {t:.2f} s of {self.duration_s:g} s")
+                    commands.append(SetTransform(gdata.oMg[j].homogeneous, self._paths[node]))
+        commands.append(SetProperty("oft_status", f"computing: t = {t:.2f} s of "
+                                    f"{self.duration_s:g} s", self.vis[STATUS_NODE].path))
+        self.flush()                  # the answer to the previous update (long since sent)
+        send_batch(self.vis, commands, wait=False)
+        self._pending = True
         self.updates += 1
         self.last_t = t
+        self.busy_s += time.perf_counter() - start
 
 
 class LiveRun:
@@ -163,11 +187,13 @@ class LiveRun:
         self.robot, self.options = robot, options
         self.url = self.server.web_url
 
-    def overhead(self, sim_wall_s: float) -> str:
-        """What the live view cost: updates sent and the drawing time's share of the run."""
-        share = 100 * self.stream.busy_s / sim_wall_s if sim_wall_s > 0 else 0.0
-        return (f"live view: {self.stream.updates} updates, {self.stream.busy_s:.2f} s drawing "
-                f"= {share:.1f} % of the simulation's {sim_wall_s:.2f} s wall time")
+    def overhead(self, loop_s: float) -> str:
+        """What the live view cost: updates sent and the drawing time against the run's time
+        loop (`loop_s`, s, the result's ``wall_time_s``; drawing happens inside it)."""
+        self.stream.flush()
+        share = 100 * self.stream.busy_s / loop_s if loop_s > 0 else 0.0
+        return (f"live view: {self.stream.updates} updates, {self.stream.busy_s:.3f} s drawing "
+                f"inside the {loop_s:.2f} s time loop ({share:.1f} %)")
 
     def finish(self, result, serve_for_s: float | None = None, on_ready=None):
         """Draw the finished run's animation and serve it (`serve_for_s` s, or until Ctrl-C);
@@ -175,6 +201,7 @@ class LiveRun:
         from .server import draw_scene, serve_until
 
         try:
+            self.stream.flush()
             summary = draw_scene(self.vis, [result], [self.robot], self.options)
             if on_ready is not None:
                 on_ready(self.url, summary)

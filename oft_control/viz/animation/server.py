@@ -182,6 +182,40 @@ def draw_scene(vis, results, robots, options, labels=None):
                           "sent") from None
 
 
+BATCH = b"oft_batch"
+"""A ZMQ request of oft's server carrying several meshcat commands (one round trip)."""
+
+
+def send_batch(vis, commands, wait: bool = True) -> None:
+    """Send meshcat `commands` (``meshcat.commands.SetTransform``, …) to oft's live server in
+    one request: the server applies them in order, as if sent one by one (its scene tree,
+    the open pages), and answers once. A live view of a Panda sends 25 transforms per update:
+    one round trip instead of 25. With ``wait=False`` the answer is left to `collect_answer`
+    (call it before anything else is sent), so the caller does not wait for the server."""
+    import umsgpack
+
+    frames = [BATCH]
+    for command in commands:
+        data = command.lower()
+        frames += [data["type"].encode("utf-8"), data["path"].encode("utf-8"),
+                   umsgpack.packb(data)]
+    vis.window.zmq_socket.send_multipart(frames)
+    if wait:
+        vis.window.zmq_socket.recv()
+
+
+def collect_answer(vis) -> None:
+    """Receive the answer to a `send_batch(..., wait=False)`."""
+    vis.window.zmq_socket.recv()
+
+
+class _Mute:
+    """Stands in for the bridge's ZMQ socket while a batch is applied (one answer at the end)."""
+
+    def send(self, data) -> None:
+        pass
+
+
 def serve_live(result: SimResult | list[SimResult], robot=None,
                port: int | None = None, serve_for_s: float | None = None,
                options: AnimationOptions = AnimationOptions(), on_ready=None,
@@ -251,6 +285,17 @@ def _server_main(argv: list[str]) -> int:
 
             app.listen = listen_loopback
             return app
+
+        def handle_zmq(self, frames):
+            if frames[0] != BATCH:
+                return super().handle_zmq(frames)
+            socket, self.zmq_socket = self.zmq_socket, _Mute()
+            try:
+                for i in range(1, len(frames) - 2, 3):
+                    super().handle_zmq(frames[i:i + 3])
+            finally:
+                self.zmq_socket = socket
+            socket.send(b"ok")
 
     try:
         with contextlib.redirect_stdout(sys.stderr):   # meshcat's "port in use" chatter
