@@ -2,8 +2,11 @@
 
     python scripts/animation_sizes.py [OUT_DIR]     # in the venv (source .venv/bin/activate)
 
-Writes and measures: the two-link arm, paper experiment (20 s, `oft run` defaults), and a UR5
-(example-robot-data, DAE meshes) moving every joint sinusoidally for 20 s. Both at 30 frames/s.
+Writes and measures: the two-link arm, paper experiment (20 s, `oft run` defaults), a UR5
+(example-robot-data, DAE meshes) moving every joint sinusoidally for 20 s, a 20 s Panda run
+(`oft run --robot panda` defaults), and 4-run comparisons on one page (20 s each: the two-link
+arm under four controllers; the Panda under four controllers). At 30 frames/s, lowered so
+that a page holds at most 1800 frames in all (4 runs: 450 frames each, 22.45 frames/s).
 The UR5 motion is synthesised rather than simulated (``oft run --robot ur5 --html FILE``
 animates a real run): the size depends on the meshes and the number of frames, not on the
 motion, and the synthetic motion needs no 20 s simulation.
@@ -55,11 +58,20 @@ def main() -> None:
     cases = [("two_link_20s.html", run(RunSpec(duration=20.0)), None)]
     robot = ur5()
     cases.append(("ur5_20s.html", sine_result(robot, 20.0), robot))
+    controllers = ("adaptive_oft", "oft_fixed_model", "pd_fd", "pd_fd_gravity")
+    panda = [run(RunSpec(robot="panda", duration=20.0, controller=c)) for c in controllers]
+    cases.append(("panda_20s.html", panda[0], None))
+    cases.append(("two_link_4_runs_20s.html",
+                  [run(RunSpec(duration=20.0, controller=c)) for c in controllers], None))
+    cases.append(("panda_4_runs_20s.html", panda, None))
     for name, result, rob in cases:
         path = out / name
+        if path.exists():
+            path.unlink()
         s = export_html(result, path, robot=rob)
         print(f"{name}: {path.stat().st_size / 1e6:.2f} MB ({path.stat().st_size} bytes), "
-              f"{s.n_frames} frames at {s.fps:g} frames/s over {s.duration_s:g} s")
+              f"{len(s.runs)} run(s), {s.n_frames} frames at {s.fps:.4g} frames/s over "
+              f"{s.duration_s:g} s")
 
 
 if __name__ == "__main__":

@@ -112,6 +112,7 @@ def cmd_run(args) -> int:
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
     check_output_folder(out)
+    _check_live_flags(args)
     if args.html is not None:
         from ..viz.animation import check_html_target
         check_html_target(args.html)
@@ -160,12 +161,17 @@ def cmd_run(args) -> int:
     return 0 if result.status == "ok" else 1
 
 
-def _start_live(args, built):
-    """With ``--live``: the live server, started (and its URL printed) before the run."""
+def _check_live_flags(args) -> None:
+    """The live view's options need ``--live``."""
     if not args.live:
         for flag in ("live_pace", "port", "serve_for"):
             if getattr(args, flag) is not None:
                 raise ConfigError(f"--{flag.replace('_', '-')} needs --live")
+
+
+def _start_live(args, built):
+    """With ``--live``: the live server, started (and its URL printed) before the run."""
+    if not args.live:
         return None
     import numpy as np
 

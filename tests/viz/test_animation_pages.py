@@ -138,6 +138,24 @@ def test_many_runs_share_the_frame_budget():
     assert np.max(np.abs(t[idx[0]] - times)) <= 0.5e-3 + 1e-12
 
 
+def test_tip_paths_are_tubes_and_the_desired_one_is_dashed_on_top():
+    """A 1 m straight path: every tube vertex is width/2 = 5 mm from the path's axis; the
+    dashed tube (dash 0.1 m) covers about half of the length and is drawn without a depth
+    test (on top of the solid path)."""
+    from oft_control.viz.animation.geometry import _tube
+
+    pts = np.column_stack([np.linspace(0, 1, 101), np.full(101, 0.05), np.full(101, 0.05)])
+    solid, dashed = _tube(pts, (0.5, 0.1, 0.7), 0.01), _tube(pts, (0.1, 0.6, 0.2), 0.01, dash=0.1)
+    v = solid.geometry.vertices
+    np.testing.assert_allclose(np.hypot(v[:, 1] - 0.05, v[:, 2] - 0.05), 0.005, atol=1e-6)
+    low = dashed.lower()
+    material = low["materials"][0]
+    assert material["depthTest"] is False and material["transparent"] is True
+    xs = dashed.geometry.vertices[:, 0]
+    covered = sum(1 for k in range(100) if ((xs >= k / 100 - 1e-9) & (xs <= (k + 1) / 100 + 1e-9)).sum() >= 12)
+    assert 40 <= covered <= 60, covered
+
+
 # --- what a reader sees (headless Chromium) ---------------------------------------------------
 
 @pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
@@ -288,3 +306,29 @@ def test_live_page_changes_while_the_run_is_still_computing(tmp_path):
         worker.join(120)
     summary = live.finish(box["r"], serve_for_s=0.1)
     assert summary.n_frames == 91 and not live.server.alive()
+
+
+def test_oft_run_live_prints_its_url_and_cost_then_serves_the_run(tmp_path):
+    """`oft run --live --serve-for 0.5`: exit 0, the loopback URL before the run, the live
+    view's updates and drawing time after it, then the playable animation (31 frames for 1 s)."""
+    proc = subprocess.run([sys.executable, "-m", "oft_control.cli", "run", "--duration", "1",
+                           "--no-plots", "--out", str(tmp_path / "r"), "--live", "--serve-for",
+                           "0.5"], capture_output=True, text=True, timeout=180,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    first = next(i for i, ln in enumerate(lines) if ln.startswith("live view on 127.0.0.1 only: "
+                                                                    "http://127.0.0.1:"))
+    assert first < next(i for i, ln in enumerate(lines) if ln.startswith("robot / trajectory"))
+    assert any(ln.startswith("live view: ") and "updates" in ln and "time loop" in ln
+               for ln in lines)
+    assert any("playable at http://127.0.0.1:" in ln and "31 frames" in ln for ln in lines)
+
+
+def test_live_flags_without_live_are_refused(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "oft_control.cli", "run", "--duration", "0.1",
+                           "--no-plots", "--out", str(tmp_path / "r"), "--port", "7100"],
+                          capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 2 and "--port needs --live" in proc.stderr
+    assert not (tmp_path / "r").exists()

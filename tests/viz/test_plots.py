@@ -253,21 +253,6 @@ def test_torque_vs_limit_draws_chatter_faintly_under_the_others(experiment_rows)
     _close(fig)
 
 
-def test_desired_tip_path_is_dashed_and_drawn_on_top():
-    pytest.importorskip("meshcat")
-    from oft_control.viz.animation.geometry import _line
-
-    pts = np.column_stack([np.linspace(0, 1, 101), np.zeros(101), np.zeros(101)])
-    solid, dashed = _line(pts, (0.5, 0.1, 0.7)), _line(pts, (0.1, 0.6, 0.2), dash=0.1)
-    assert solid.lower()["object"]["type"] == "Line"
-    low = dashed.lower()
-    assert low["object"]["type"] == "LineSegments"
-    material = low["materials"][0]
-    assert material["depthTest"] is False and material["transparent"] is True
-    n_points = dashed.geometry.position.shape[1]
-    assert 0.4 * 2 * 100 <= n_points <= 0.6 * 2 * 100       # about half of the path is drawn
-
-
 def test_torque_vs_limit_zooms_in_and_says_so_when_far_below_the_limit(experiment_rows):
     groups = comparison_plots._groups(experiment_rows[:3])    # the smooth group: 30 % of τ_max
     fig = comparison_plots.plot_torque_vs_limit(groups)

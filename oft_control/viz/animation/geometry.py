@@ -112,7 +112,7 @@ def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False
 
 def _tube(points: np.ndarray, rgb, width: float, dash: float | None = None):
     """A tube of diameter `width` (m) along the polyline `points` (m), flat `rgb`; with `dash`
-    (m) only every other `dash` of arc length, drawn over everything (no depth test, after the
+    (m) dashes of about `dash` (m) and gaps between them, drawn over everything (no depth test, after the
     opaque scene): where it meets the solid path, its dashes stay on top. None if < 2 points.
 
     WebGL ignores a line's width (one pixel always), so the paths are thin meshes instead.
@@ -124,8 +124,12 @@ def _tube(points: np.ndarray, rgb, width: float, dash: float | None = None):
         return None
     pieces = [pts]
     if dash is not None:
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        on = np.floor(arc[:-1] / dash) % 2 == 0
+        # Dashes by place, not by arc length: the segments inside every other cell of a 3-D
+        # checkerboard of cell `dash`. A path that retraces itself (a periodic trajectory
+        # over many laps) then puts its dashes on the same places on every lap, so the gaps
+        # stay open; by arc length the laps' dashes would fill each other's gaps.
+        mid = (pts[:-1] + pts[1:]) / 2
+        on = np.floor(mid / dash).astype(np.int64).sum(axis=1) % 2 == 0
         pieces, k = [], 0
         while k < len(on):
             if not on[k]:

@@ -34,7 +34,7 @@ TIP_PATH_RGB = (0.55, 0.15, 0.75)
 """Colour of the simulated tip path (purple, solid)."""
 DESIRED_PATH_RGB = (0.10, 0.60, 0.20)
 """Colour of the desired tip path (green, dashed)."""
-DESIRED_PATH_DASH = 0.02
+DESIRED_PATH_DASH = 0.05
 """Dash (and gap) length of the desired tip path, as a fraction of the paths' extent."""
 PATH_WIDTH = 0.010
 """Diameter of the tip paths' tubes as a fraction of the motion's extent (WebGL draws lines
