@@ -243,6 +243,28 @@ def load_result_dir(folder: Path):
     return load_result(folder)
 
 
+def test_runs_of_one_robot_carry_its_meshes_once():
+    """A 3-run UR5 page: runs 2 and 3 copy run 1's objects node for node (``oft_clone``, no
+    meshes of their own), so the page is < 1.3 × the 1-run page (the meshes are most of it)."""
+    robot = load_robot("ur5")
+    result = synthetic_result(robot, duration=1.0)
+    one, _ = scene_html(result, robot=robot)
+    three, summary = scene_html([result] * 3, robot=robot, labels=["a", "b", "c"])
+    clones = [c for c in decode_commands(three) if c["type"] == "set_property"
+              and c["property"] == "oft_clone"]
+    sources = {json.loads(c["value"])["of"] for c in clones}
+    targets = {c["path"] for c in clones}
+    assert targets == {f"/meshcat/{n}" for r in summary.runs[1:]
+                       for n in r.arm_nodes + r.ghost_nodes}
+    assert sources == {f"/meshcat/{n}" for n in summary.runs[0].arm_nodes +
+                       summary.runs[0].ghost_nodes}
+    assert len(clones) == 2 * len(sources)
+    meshes = [c for c in decode_commands(three) if c["type"] == "set_object"
+              and "/run1/" in c["path"] and "/paths/" not in c["path"]]
+    assert meshes == []
+    assert len(three) < 1.3 * len(one), (len(three), len(one))
+
+
 def test_experiment_runs_are_chosen_by_index_or_label(tmp_path):
     """`--runs 0,pd`: the runs 00000-oft and 00001-pd of an experiment folder, in order."""
     from oft_control.cli.animate import result_folders

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -80,24 +81,35 @@ def link_colour(geom_obj) -> tuple[float, float, float, float]:
     return (*LINK_PALETTE[(geom_obj.parentJoint - 1) % len(LINK_PALETTE)], 1.0)
 
 
-def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False) -> list:
+def _add_geometry(vis, folder: str, gmodel, rgba=None, moving_only: bool = False,
+                  copy_of: list | None = None) -> list:
     """Draw every object of `gmodel` under `folder` (in `link_colour`, or the moving ones in
-    `rgba`;
-    with `moving_only` not those fixed to the world, e.g. a ghost's base, which would only
-    tint the arm's); return the node names in model order (None where nothing is drawn)."""
+    `rgba`; with `moving_only` not those fixed to the world, e.g. a ghost's base, which would
+    only tint the arm's); return the node names in model order (None where nothing is drawn).
+
+    `copy_of`: the nodes of the same model drawn earlier on the page (another run of the same
+    robot): each object is then a copy of that node's object (property ``oft_clone``, which
+    oft's page turns into a three.js clone sharing the mesh), so a page of four Panda runs
+    carries the Panda's meshes once.
+    """
     import meshcat.geometry as mg
 
     names: list = []
-    for go in gmodel.geometryObjects:
+    for k, go in enumerate(gmodel.geometryObjects):
         if moving_only and go.parentJoint == 0:
             names.append(None)
             continue
-        obj = _meshcat_geometry(go)
         node = f"{folder}/{go.name}"
+        colour = rgba if rgba is not None and go.parentJoint != 0 else link_colour(go)
+        if copy_of is not None and copy_of[k] is not None:
+            names.append(node)
+            vis[node].set_property("oft_clone", json.dumps(
+                {"of": f"/meshcat/{copy_of[k]}", "colour": [float(c) for c in colour]}))
+            continue
+        obj = _meshcat_geometry(go)
         names.append(node)
         if obj is None:
             continue
-        colour = rgba if rgba is not None and go.parentJoint != 0 else link_colour(go)
         opacity = float(colour[3])
         if isinstance(obj, mg.Object):  # a point cloud (mesh without triangles)
             vis[node].set_object(obj)

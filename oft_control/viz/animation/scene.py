@@ -119,23 +119,29 @@ def build_scene(vis, result: SimResult | list[SimResult], robot: Robot | list[Ro
                           axis=0).max())
     width, dash = PATH_WIDTH * max(extent, 0.05), DESIRED_PATH_DASH * max(extent, 1e-6)
     summaries = []
+    drawn: list[tuple[list, list]] = []      # each run's arm and ghost nodes (None: not drawn)
     for i, (tr, (visual, ghost_model, arm, ghost)) in enumerate(zip(tracks, layers)):
         folder = f"{ROOT}/run{i}"
         shift = np.eye(4)
         shift[:3, 3] = offsets[i]
         vis[folder].set_transform(shift)
         colour = RUN_PALETTE[i % len(RUN_PALETTE)] if overlay else None
+        same = next((j for j in range(i) if tracks[j].robot.urdf_path == tr.robot.urdf_path
+                     and len(layers[j][0].geometryObjects) == len(visual.geometryObjects)), None)
         arm_nodes = _add_geometry(vis, f"{folder}/arm", visual,
                                   None if colour is None else (*colour, 1.0),
-                                  moving_only=overlay and i > 0)   # one base when overlaid
+                                  moving_only=overlay and i > 0,   # one base when overlaid
+                                  copy_of=None if same is None else drawn[same][0])
         _animate(vis, anim, arm_nodes, arm, frames)
-        arm_nodes = [n for n in arm_nodes if n is not None]
-        ghost_nodes: list[str] = []
+        ghost_nodes: list = []
         draw_ghost = options.ghost and (not shared_ghost or i == 0)
         if draw_ghost:
-            ghost_nodes = _add_geometry(vis, f"{folder}/ghost", ghost_model, GHOST_RGBA,
-                                        moving_only=True)
+            ghost_nodes = _add_geometry(
+                vis, f"{folder}/ghost", ghost_model, GHOST_RGBA, moving_only=True,
+                copy_of=None if same is None or not drawn[same][1] else drawn[same][1])
             _animate(vis, anim, ghost_nodes, ghost, frames)
+        drawn.append((arm_nodes, ghost_nodes))
+        arm_nodes = [n for n in arm_nodes if n is not None]
         vis[f"{folder}/paths/tip"].set_object(_tube(arm.tip, colour or TIP_PATH_RGB, width))
         if not shared_ghost or i == 0:
             vis[f"{folder}/paths/tip_desired"].set_object(
