@@ -5,7 +5,8 @@
 For the two-link arm and the Panda (20 s, `oft run` defaults otherwise), runs the simulation
 without and with the live view (a real loopback meshcat server, no browser attached) and
 prints the time loop's wall time (`SimResult.wall_time_s`, best of REPEATS, default 3), the
-updates drawn and the time spent drawing inside the loop.
+updates drawn and the time spent drawing inside the loop (what the live view costs the run;
+on a busy machine the difference of the two loop times is mostly noise).
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ def main() -> None:
             live.close()
         loop, updates, busy = min(rows)
         print(f"{robot}: time loop {plain:.2f} s without the live view, {loop:.2f} s with it "
-              f"(+{100 * (loop / plain - 1):.1f} %); {updates} updates, {busy:.3f} s drawing "
-              f"({1e3 * busy / max(updates, 1):.1f} ms per update)")
+              f"({100 * (loop / plain - 1):+.1f} %); {updates} updates, {busy:.3f} s drawing "
+              f"= {100 * busy / loop:.1f} % of the loop ({1e3 * busy / max(updates, 1):.1f} ms "
+              f"per update)")
 
 
 if __name__ == "__main__":
