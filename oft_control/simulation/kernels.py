@@ -572,10 +572,11 @@ def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk, on_step=None) -> 
             if noise is not None and k % m == 0 and (k // m) % chunk == 0:
                 noise.refill()              # in order: block k // m of every member
                 view["noise"][:] = noise.values
-            if stage(k, 0, ci, f, a) == 0 or k == steps:
-                break
-            if on_step is not None and k % every == 0:
+            alive = stage(k, 0, ci, f, a) != 0
+            if on_step is not None and alive and k % every == 0:
                 on_step(k * h, q1)          # the plant's q at the start of step k
+            if not alive or k == steps:
+                break
             if nb == 1:                     # unrolled: this loop is the whole cost of a run
                 stage(k, 1, ci, f, aba(model, data, q1, v1, t1, world))
                 stage(k, 2, ci, f, aba(model, data, q1, v1, t1, world))
@@ -631,10 +632,11 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
                 view["noise"][:] = noise.values
             if k > 0:
                 q_now, v_now = state()
-            if stage(k, 0, ci, f, q_now, v_now, zero) == 0 or k == plan.steps:
-                break
-            if on_step is not None and k % every == 0:
+            alive = stage(k, 0, ci, f, q_now, v_now, zero) != 0
+            if on_step is not None and alive and k % every == 0:
                 on_step(k * plan.h, q_now)
+            if not alive or k == plan.steps:
+                break
             stage(k, 1, ci, f, q_now, v_now, zero)
             stage(k, 2, ci, f, q_now, v_now, zero)
             stage(k, 3, ci, f, q_now, v_now, zero)
