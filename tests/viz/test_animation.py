@@ -7,7 +7,6 @@ except under CI (``CI=true``), where a missing browser is a failure.
 
 from __future__ import annotations
 
-import base64
 import os
 import re
 import shutil
@@ -25,7 +24,6 @@ import pytest
 from oft_control.viz import animation
 from oft_control.viz.animation import AnimationOptions, frame_indices, scene_html
 from oft_control.errors import ConfigError, ResultError
-from oft_control.results.sim_result import SimResult
 from oft_control.results.storage import load_result, save_result
 from oft_control.model.robot import Robot
 from oft_control.model.catalog import load_robot

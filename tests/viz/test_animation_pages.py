@@ -12,7 +12,6 @@ import threading
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from animation_helpers import (HEIGHT, LINK_HUES, WIDTH, chromium, decode_commands, fk_point,
@@ -20,7 +19,7 @@ from animation_helpers import (HEIGHT, LINK_HUES, WIDTH, chromium, decode_comman
 from oft_control.errors import ConfigError, ResultError
 from oft_control.experiments.run_spec import RunSpec, build_run, run, simulate_built
 from oft_control.model.catalog import load_robot
-from oft_control.results.storage import save_result
+from oft_control.results.storage import load_result, save_result
 from oft_control.viz import animation
 from oft_control.viz.animation import AnimationOptions, scene_html
 from oft_control.viz.animation.options import FLOOR_RGB, GHOST_RGBA, LINK_PALETTE
@@ -222,7 +221,7 @@ def test_two_run_page_shows_both_arms(tmp_path):
                           env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert proc.returncode == 0, proc.stderr
     assert "2 runs" in proc.stdout
-    _, summary = scene_html([load_result_dir(f) for f in folders])
+    _, summary = scene_html([load_result(f) for f in folders])
     assert [r.label for r in summary.runs] == ["adaptive_oft", "pd_fd"]
     img = screenshot(f"{html.as_uri()}#t=0", tmp_path / "two.png", tmp_path)
     red = hue_mask(img, LINK_HUES["tip (red)"])
@@ -236,11 +235,6 @@ def test_two_run_page_shows_both_arms(tmp_path):
               and c["property"] == "oft_legend"]
     assert [lab["text"] for lab in json.loads(legend[-1]["value"])["labels"]] == \
         ["adaptive_oft", "pd_fd"]
-
-
-def load_result_dir(folder: Path):
-    from oft_control.results.storage import load_result
-    return load_result(folder)
 
 
 def test_runs_of_one_robot_carry_its_meshes_once():

@@ -76,6 +76,9 @@ class LiveStream:
         if self.ghost_model is not None:
             self.ghost_nodes = _add_geometry(vis, f"{ROOT}/run0/ghost", ghost_model,
                                              GHOST_RGBA, moving_only=True)
+            for node, seq in zip(self.ghost_nodes, ghost.poses):
+                if node is not None:
+                    vis[node].set_transform(seq[0])         # at q_d(0) until the run starts
         extent = float(np.ptp(ghost.tip, axis=0).max())
         vis[f"{ROOT}/run0/paths/tip_desired"].set_object(_tube(
             ghost.tip, DESIRED_PATH_RGB, PATH_WIDTH * max(extent, 0.05),
