@@ -259,6 +259,51 @@ def test_runs_of_one_robot_carry_its_meshes_once():
     assert len(three) < 1.3 * len(one), (len(three), len(one))
 
 
+def test_overlay_colours_each_run_and_shares_one_ghost():
+    """Two runs of one robot and one desired trajectory overlaid: run 2's moving links are
+    copies in RUN_PALETTE[1] (run 1's in RUN_PALETTE[0]), one ghost (run 1's) and one desired
+    path; the legend names both runs with their colours."""
+    from oft_control.viz.animation.options import RUN_PALETTE
+
+    robot = load_robot("two_link")
+    a, b = synthetic_result(robot, duration=1.0), synthetic_result(robot, duration=1.0)
+    b.q[:] = b.q * 0.5
+    html, summary = scene_html([a, b], robot=robot, labels=["A", "B"],
+                               options=AnimationOptions(layout="overlay"))
+    assert summary.layout == "overlay" and summary.runs[1].ghost_nodes == []
+    np.testing.assert_allclose(summary.runs[1].offset, 0.0)
+    cmds = decode_commands(html)
+    clones = {c["path"]: json.loads(c["value"]) for c in cmds
+              if c["type"] == "set_property" and c["property"] == "oft_clone"}
+    link2 = clones["/meshcat/oft/run1/arm/link2_0"]
+    assert link2["of"] == "/meshcat/oft/run0/arm/link2_0"
+    np.testing.assert_allclose(link2["colour"][:3], RUN_PALETTE[1])
+    assert "/meshcat/oft/run1/arm/base_link_0" not in clones            # one base
+    drawn = [c["path"] for c in cmds if c["type"] == "set_object"]
+    assert "/meshcat/oft/run1/paths/tip_desired" not in drawn
+    assert "/meshcat/oft/run1/paths/tip" in drawn
+    items = [i["text"] for i in summary.legend["items"]]
+    assert items[:2] == ["A: arm and tip path", "B: arm and tip path"]
+
+
+def test_a_run_that_stopped_early_is_shown_frozen_and_labelled():
+    """A 2 s run that diverged at t = 1 s (NaN afterwards) next to a finished one: the page
+    has 61 frames; the stopped run's frames after 1 s repeat its last finite pose, and its
+    label says when it stopped."""
+    robot = load_robot("two_link")
+    ok, bad = synthetic_result(robot, duration=2.0), synthetic_result(robot, duration=2.0)
+    bad.q[101:] = np.nan
+    bad.status = "diverged"
+    for r in (ok, bad):
+        r.config["simulation"] = {"duration": 2.0}
+    _, summary = scene_html([ok, bad], robot=robot, labels=["ok", "bad"])
+    assert summary.n_frames == 61
+    stopped = summary.runs[1]
+    assert stopped.stopped_early and stopped.end_s == pytest.approx(1.0)
+    assert np.abs(stopped.tip_path[30:] - stopped.tip_path[30]).max() <= 1e-12
+    assert "bad (stopped at t = 1.00 s)" in [lab["text"] for lab in summary.legend["labels"]]
+
+
 def test_experiment_runs_are_chosen_by_index_or_label(tmp_path):
     """`--runs 0,pd`: the runs 00000-oft and 00001-pd of an experiment folder, in order."""
     from oft_control.cli.animate import result_folders
