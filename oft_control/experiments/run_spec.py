@@ -416,13 +416,14 @@ def run(spec: RunSpec) -> SimResult:
     return simulate_built(build_run(spec))
 
 
-def simulate_built(built: BuiltRun) -> SimResult:
-    """Simulate a run made by `build_run` (on its plant's engine, `model.engines`)."""
+def simulate_built(built: BuiltRun, on_step=None) -> SimResult:
+    """Simulate a run made by `build_run` (on its plant's engine, `model.engines`);
+    `on_step(t, q)` observes it as it advances (see `simulation.simulate`)."""
     config = {"run_spec": built.spec.to_dict(),
               "peak_required_torque_Nm": built.peak_required_torque.tolist(),
               "trajectory": built.trajectory.to_dict()}
     return simulate_on(built.plant, built.controller, built.options,
-                       engine=built.spec.plant.engine, config=config)
+                       engine=built.spec.plant.engine, config=config, on_step=on_step)
 
 
 def fresh_result_dir(root: Path, label: str) -> Path:

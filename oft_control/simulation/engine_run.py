@@ -26,11 +26,12 @@ def check_engine(engine: str, plant: PinocchioPlant, options: SimulationOptions)
 
 def simulate_on(plant: PinocchioPlant, controller: Controller,
                 options: SimulationOptions | None = None, *, engine: str = DEFAULT_ENGINE,
-                regressor: Regressor | None = None, config: dict | None = None) -> SimResult:
+                regressor: Regressor | None = None, config: dict | None = None,
+                on_step=None) -> SimResult:
     """Simulate the closed loop on the plant engine called `engine` (its `Engine.kind` picks
     the loop); arguments as for `simulate`."""
     entry = engine_named(engine)
     if entry.kind == "integrated":
-        return simulate(plant, controller, options, regressor, config=config)
+        return simulate(plant, controller, options, regressor, config=config, on_step=on_step)
     return simulate_stepping(plant, controller, entry, options, regressor=regressor,
-                             config=config)
+                             config=config, on_step=on_step)

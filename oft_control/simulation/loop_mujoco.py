@@ -21,7 +21,7 @@ MujocoLoop = SteppingLoop
 def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
                     options: SimulationOptions | None = None, *, viscous=None, coulomb=None,
                     armature=None, regressor: Regressor | None = None,
-                    config: dict | None = None) -> SimResult:
+                    config: dict | None = None, on_step=None) -> SimResult:
     """Run the sampled-data closed loop on MuJoCo and return the logged `SimResult`.
 
     Args:
@@ -32,11 +32,11 @@ def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
             step h = T_s/m of `SimulationOptions.effective_dt`.
         viscous, coulomb, armature: f_v (N·m·s/rad), f_c (N·m), J_m (kg·m²) per joint, in
             place of the plant's own (see `mujoco_plant.MujocoPlant`).
-        regressor, config: as for `simulate`.
+        regressor, config, on_step: as for `simulate`.
     """
     build = None
     if viscous is not None or coulomb is not None or armature is not None:
         def build(plant, dt):
             return build_plant(plant, dt, viscous=viscous, coulomb=coulomb, armature=armature)
     return simulate_stepping(as_plant(robot), controller, engine_named(MUJOCO), options,
-                             build=build, regressor=regressor, config=config)
+                             build=build, regressor=regressor, config=config, on_step=on_step)

@@ -36,8 +36,9 @@ log = logging.getLogger(__name__)
 class SteppingLoop(NumpyLoop):
     """`NumpyLoop` whose plant step is the stepping plant's ``step``."""
 
-    def __init__(self, plan, ctrl, plant, raw, noise=None, post_sample=None):
-        super().__init__(plan, ctrl, None, raw, noise=noise, post_sample=post_sample)
+    def __init__(self, plan, ctrl, plant, raw, noise=None, post_sample=None, on_step=None):
+        super().__init__(plan, ctrl, None, raw, noise=noise, post_sample=post_sample,
+                         on_step=on_step)
         if plan.per_sample < 1:
             raise ConfigError("a stepping engine needs a sampled-data plan (steps per sample ≥ 1)")
         self.plant = plant
@@ -77,8 +78,8 @@ def plant_factory(engine: Engine):
 
 def simulate_stepping(plant: PinocchioPlant, controller: Controller, engine: Engine,
                       options: SimulationOptions | None = None, *, build=None,
-                      regressor: Regressor | None = None, config: dict | None = None
-                      ) -> SimResult:
+                      regressor: Regressor | None = None, config: dict | None = None,
+                      on_step=None) -> SimResult:
     """Run the sampled-data closed loop on a stepping engine's plant.
 
     Args:
@@ -89,7 +90,7 @@ def simulate_stepping(plant: PinocchioPlant, controller: Controller, engine: Eng
         options: as for `simulate`; the sensor must be sampled; the engine's timestep is the
             step h = T_s/m of `SimulationOptions.effective_dt`.
         build: ``build(plant, dt)`` in place of the engine's factory (e.g. with other friction).
-        regressor, config: as for `simulate`.
+        regressor, config, on_step: as for `simulate`.
     """
     robot = plant.robot
     options = (options or SimulationOptions()).validated(robot.nv)
@@ -108,12 +109,13 @@ def simulate_stepping(plant: PinocchioPlant, controller: Controller, engine: Eng
     q, v, z = initial_conditions(plan, [controller], [options])
     if compiled:
         raw = kernels.integrate_external(plan, controller, stepper, q, v, z, options.sensor.seed,
-                                         new_raw(plan, 1))
+                                         new_raw(plan, 1), on_step=on_step)
     else:
         rows = reference_rows(plan.ref)
         loop = SteppingLoop(plan, controller_function(controller, rows), stepper,
                             new_raw(plan, 1), noise=MeasurementNoise(options.sensor, plan.n),
-                            post_sample=post_sample_function(controller, rows))
+                            post_sample=post_sample_function(controller, rows),
+                            on_step=on_step)
         raw = loop.run(State(q[0], v[0], z[0], None))
     result = build_result(plan, raw, 0, plant, controller, options, regressor, config)
     result.config["plant"] = {**result.config["plant"], **stepper.config()}
