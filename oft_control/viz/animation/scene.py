@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...model.engines import DEFAULT_ENGINE
 from ...model.robot import Robot
 from ...results.sim_result import SimResult
 from .camera import CameraView, _set_camera, fit_camera, lane_axis, view_direction
@@ -70,7 +71,7 @@ def run_label(result: SimResult, index: int) -> str:
     if not ctrl:
         return f"run {index + 1}"
     plant = (spec.get("plant") or {}).get("engine")
-    return f"{ctrl}" + (f" ({plant})" if plant and plant != "pinocchio" else "")
+    return f"{ctrl}" + (f" ({plant})" if plant and plant != DEFAULT_ENGINE else "")
 
 
 def build_scene(vis, result: SimResult | list[SimResult], robot: Robot | list[Robot],
