@@ -86,7 +86,7 @@ def test_export_round_trip_is_exact_with_names_and_units(tmp_path, capsys):
     for name in ("joints.csv", "parameters.csv", "controller.csv"):
         assert files[name]["sha256"] == hashlib.sha256((folder / name).read_bytes()).hexdigest()
     load_result(folder)
-    assert check_output_folder(folder) == folder       # a re-run may still replace it
+    assert check_output_folder(folder, overwrite=True) == folder       # a re-run may still replace it
 
 
 def test_export_without_parameters_writes_no_parameters_file(tmp_path):
@@ -131,7 +131,7 @@ def test_plot_writes_the_run_figures_as_ofts_files(tmp_path, capsys):
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
         assert files[name]["sha256"] == hashlib.sha256(data).hexdigest()
     load_result(folder)
-    assert check_output_folder(folder) == folder
+    assert check_output_folder(folder, overwrite=True) == folder
 
 
 @pytest.mark.parametrize("command", [["plot"], ["export"], ["compare", "--no-plots"]])
