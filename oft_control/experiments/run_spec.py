@@ -15,7 +15,9 @@ import numpy as np
 from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, build_controller,
                           controller_class, load_preset_file, preset_gains)
 from ..controllers.base import Controller
-from ..controllers.sizing import GainSizing, margin_sized_gains
+from ..controllers.gains import OFTGains
+from ..controllers.sizing import GainSizing, check_sampled_gains, margin_sized_gains
+from ..controllers.stability import SampledLoop, effective_inertia
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base_parameters import BaseParameterRegressor
@@ -124,25 +126,51 @@ def build_run(spec: RunSpec) -> BuiltRun:
 
     The two-link arm uses the closed-form 5-parameter regressor and the presets of
     docs/theory.md §5; any other arm the base-parameter regressor, the ``home`` trajectory
-    and margin-sized gains. The returned `BuiltRun.spec` has the trajectory name resolved.
+    and margin-sized gains. With a sampled sensor the OFT gains are sized within, and checked
+    against, the sampled loop's stability bound (`sizing.check_sampled_gains`) on the plant's
+    smallest effective inertia along the trajectory. The returned `BuiltRun.spec` has the
+    trajectory name resolved.
     """
     controller_class(spec.controller)                  # an unknown name fails first
     _check_values(spec)
+    if spec.plant.engine == "mujoco" and spec.sensor.is_continuous:
+        raise ConfigError("the MuJoCo plant runs the controller sampled at its step: give a "
+                          "sample rate (--sample-rate 1000, or [sensor] sample_rate_hz = 1000.0 "
+                          "in an experiment file), or use the pinocchio plant (--plant "
+                          "pinocchio) for continuous-time feedback",
+                          value=None, valid="sample_rate_hz > 0")
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
     name, trajectory = _trajectory(spec, robot)
     peak = check_feasibility(robot, trajectory, spec.duration)
-    regressor, gains, theta = _model(spec, robot, trajectory, peak)
+    loop = SampledLoop.of(spec.sensor, plant.actuator_time_constant)
+    m_eff = (None if loop is None
+             else effective_inertia(plant.robot, trajectory, spec.duration))
+    regressor, gains, theta = _model(spec, robot, trajectory, peak, loop, m_eff)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
               else options.effective_dt)
     setup = ControllerSetup(regressor, trajectory, gains, spec.theta0_scale * theta, period)
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
+    if loop is not None and isinstance(controller.gains, OFTGains):
+        check_sampled_gains(controller.gains, m_eff, loop, robot.joint_names,
+                            source=_gain_source(spec, robot))
     return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                     options, peak, setup, plant)
+
+
+def _gain_source(spec: RunSpec, robot: Robot) -> str:
+    """Where a run's OFT gains come from, for messages."""
+    if spec.gains:
+        return f"the gains given ({', '.join(sorted(spec.gains))}: --gain or gains.<name>)"
+    if spec.preset_file is not None:
+        return f"the gains of preset file {spec.preset_file}"
+    if _is_two_link(robot):
+        return f"the gains of preset {spec.preset!r}"
+    return "the margin-sized gains"
 
 
 def _check_values(spec: RunSpec) -> None:
@@ -180,9 +208,11 @@ def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:
     return name, trajectory
 
 
-def _model(spec: RunSpec, robot: Robot, trajectory, peak):
+def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | None = None,
+           m_eff=None):
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
-    base parameters and margin-sized gains on any other; a preset file replaces the gains."""
+    base parameters and margin-sized gains on any other (within the sampled-data bound on the
+    effective inertias `m_eff` when `loop` is sampled); a preset file replaces the gains."""
     if _is_two_link(robot):
         regressor: Regressor = TwoLinkRegressor()
         gains = None
@@ -203,7 +233,8 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
         gains = preset_file_gains(spec, robot, regressor)
     elif gains is None:
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
-        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing())
+        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
+                                   loop=loop, effective_inertia=m_eff)
     return regressor, gains, theta
 
 
