@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .gains import OFTGains
-from .stability import SampledLoop, joint_stability_factors, stability_factor
+from .stability import ArmPostures, SampledLoop, arm_stability_bound
 
 log = logging.getLogger(__name__)
 
@@ -28,9 +28,10 @@ class GainSizing:
         gamma_scale, gamma_floor: Γ_i = gamma_scale · max(|θ_i|, gamma_floor · max_k |θ_k|)
             for the nominal parameters θ (the floor covers parameters that are zero).
         stability_margin: gain margin g_m ≥ 1 of the sampled loop (docs/theory.md §8): when
-            the controller is sampled, K_ϑ,i = K_σ,i ≤ k*_i / g_m with k*_i the gain at which
-            joint i's linearised sampled loop loses stability on its smallest effective
-            inertia; gains with less margin are warned about, gains beyond k*_i refused.
+            the controller is sampled, the gains are lowered (the joints of the fastest mode
+            first) until the whole arm's linearised sampled loop stays stable with every
+            K_ϑ,i, K_σ,i multiplied by g_m, on every posture the trajectory visits; gains
+            with less margin are warned about, gains beyond the limit refused.
     """
 
     share: float = 0.25
@@ -58,9 +59,9 @@ class GainSizing:
 
 def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, theta_nominal,
                        sizing: GainSizing | None = None, loop: SampledLoop | None = None,
-                       effective_inertia=None) -> OFTGains:
+                       postures: ArmPostures | None = None) -> OFTGains:
     """Per-joint OFT gains from the torque margin, capped by inertia (docs/theory.md §4) and,
-    with a sampled `loop`, by the sampled-data bound k*_i / g_m (§8).
+    with a sampled `loop`, lowered into the sampled-data bound with the margin g_m (§8).
 
     Args:
         torque_limit: τ^max per joint, N·m (n,).
@@ -69,9 +70,9 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         inertia_diagonal: M_ii at the home posture, kg·m² (or kg for prismatic joints) (n,).
         theta_nominal: nominal parameters θ (p,), to scale the adaptation gain Γ.
         sizing: the sizing rules (default `GainSizing()`).
-        loop: the sampler (None: continuous time, no sampled-data cap).
-        effective_inertia: min over the trajectory of 1/(M⁻¹)_ii, kg·m² (n,); needed with
-            `loop` (`stability.effective_inertia`).
+        loop: the sampler (None: continuous time, no sampled-data bound).
+        postures: the plant's inverse inertias along the trajectory (`ArmPostures.along`),
+            needed with `loop`.
     """
     s = sizing or GainSizing()
     limit = np.asarray(torque_limit, dtype=float)
@@ -86,27 +87,19 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         raise ConfigError(f"inertia diagonal {m_ii.tolist()} must be > 0")
     cap = inertia_cap(m_ii, s.omega, s.filter_gain, s.sigma)
     k = np.minimum(s.share * margin, cap)
-    if loop is not None:
-        k = np.minimum(k, sampled_cap(effective_inertia, loop, s))
-    floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     n = limit.size
+    if loop is not None:
+        if postures is None or postures.inverse_inertia.shape[1:] != (n, n):
+            raise ConfigError(f"sampled sizing needs the arm's postures ({n} × {n} inverse "
+                              f"inertias along the trajectory: ArmPostures.along)")
+        trial = OFTGains(k_damping=k, k_stiffness=k, sigma=s.sigma,
+                         filter_pole=np.full(n, s.filter_pole),
+                         filter_gain=np.full(n, s.filter_gain), adaptation_gain=1.0, xi=s.xi)
+        k = k * scale_to_margin(trial, postures, loop, s.stability_margin)
+    floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     return OFTGains(k_damping=k.copy(), k_stiffness=k.copy(), sigma=s.sigma,
                     filter_pole=np.full(n, s.filter_pole), filter_gain=np.full(n, s.filter_gain),
                     adaptation_gain=s.gamma_scale * np.maximum(theta, floor), xi=s.xi)
-
-
-def sampled_cap(effective_inertia, loop: SampledLoop, sizing: GainSizing | None = None
-                ) -> np.ndarray:
-    """k*_i / g_m per joint, N·m: the largest K_ϑ,i = K_σ,i with the sizing's σ, A, B that
-    keeps the gain margin g_m in joint i's linearised sampled loop (docs/theory.md §8) on its
-    effective inertia (kg·m², (n,))."""
-    s = sizing or GainSizing()
-    m_eff = np.asarray(effective_inertia, dtype=float)
-    if m_eff.ndim != 1 or not np.all(np.isfinite(m_eff)) or np.any(m_eff <= 0):
-        raise ConfigError(f"effective inertia {np.asarray(effective_inertia).tolist()} must be "
-                          f"one finite value > 0 per joint")
-    return np.array([stability_factor(m, 1.0, 1.0, s.sigma, s.filter_pole, s.filter_gain, loop,
-                                      joint=i) for i, m in enumerate(m_eff)]) / s.stability_margin
 
 
 def inertia_cap(inertia_diagonal, omega: float, filter_gain, sigma: float) -> np.ndarray:
@@ -200,71 +193,106 @@ def friction_adaptation_gains(torque_limit, peak_required_torque, column_peaks,
     return (s.gamma_scale * s.share * margin / cols).ravel()
 
 
-def check_sampled_gains(gains, effective_inertia, loop: SampledLoop, joint_names,
-                        source: str = "the gains", margin: float | None = None) -> np.ndarray:
-    """g*_i of validated OFT gains in their sampled loop (docs/theory.md §8), checked before a
-    run: `ConfigError` when a joint's linearised sampled loop is unstable (g*_i < 1), a logged
-    warning when it keeps less than the gain margin (default `GainSizing().stability_margin`).
-    Each message names the joint, the bound and what to change (a gain, ``--sample-rate``,
-    ``oft tune``). `source` says where the gains came from (e.g. ``--gain``, a preset file)."""
+def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float
+                    ) -> np.ndarray:
+    """Per-joint factors s_i ≤ 1 on (K_ϑ,i, K_σ,i) that give validated OFT gains the gain
+    margin `margin` in the whole arm's sampled loop (docs/theory.md §8; all ones when they
+    have it). The joints that carry the fastest mode are lowered first: each step divides
+    joint i's gains by ρ^(v_i²/max v²), with v the mode shape of W^½ M⁻¹ W^½ (W = K_ϑB + K_σσ)
+    at its worst posture and ρ its λ over the target; a last uniform factor makes the exact
+    bound hold."""
+    bound = arm_stability_bound(gains, postures, loop)
+    scale = np.ones(len(gains.k_damping))
+    if bound.factor >= margin:
+        return scale
+    weight = (np.asarray(gains.k_damping, float) * np.asarray(gains.filter_gain, float)
+              + np.asarray(gains.k_stiffness, float) * float(gains.sigma))
+    target = postures.fastest_mode(weight)[0] * bound.factor / margin
+    for _ in range(60):
+        lam, _, shape = postures.fastest_mode(scale * weight)
+        if lam <= target * 1.001:
+            break
+        scale = scale * (target / lam) ** (shape / shape.max())
+    scaled = _scaled(gains, scale)
+    bound = arm_stability_bound(scaled, postures, loop)
+    if bound.factor < margin:
+        scale = scale * bound.factor / margin
+    return scale
+
+
+def _scaled(gains, scale):
+    from dataclasses import replace
+    return replace(gains, k_damping=np.asarray(gains.k_damping, float) * scale,
+                   k_stiffness=np.asarray(gains.k_stiffness, float) * scale)
+
+
+def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_names,
+                        source: str = "the gains", margin: float | None = None):
+    """The `LoopBound` of validated OFT gains in the arm's sampled loop (docs/theory.md §8),
+    checked before a run: `ConfigError` when the linearised sampled loop is unstable
+    (g* < 1), a logged warning when it keeps less than the gain margin (default
+    `GainSizing().stability_margin`). The message names the joints of the fastest mode, the
+    bound and what to change (the gains, ``--sample-rate``, ``oft tune``). `source` says where
+    the gains came from (e.g. ``--gain``, a preset file)."""
     g_m = GainSizing().stability_margin if margin is None else float(margin)
-    m_eff = np.asarray(effective_inertia, dtype=float)
-    factors = joint_stability_factors(gains, m_eff, loop)
-    unstable = np.flatnonzero(factors < 1.0)
-    # 1 % below g_m: the bisection's tolerance, so that sized gains (at k*/g_m) pass
-    thin = np.flatnonzero((factors >= 1.0) & (factors < g_m * 0.99))
-    if unstable.size:
-        raise ConfigError(_bound_message(gains, m_eff, loop, joint_names, factors, unstable,
-                                         source, g_m, "is unstable"),
-                          value=factors[unstable].round(3).tolist(), valid=f"g* ≥ {g_m:g}")
-    if thin.size:
-        log.warning("%s", _bound_message(gains, m_eff, loop, joint_names, factors, thin, source,
-                                         g_m, f"keeps less than the margin {g_m:g}"))
-    return factors
+    bound = arm_stability_bound(gains, postures, loop)
+    if bound.factor < 1.0:
+        raise ConfigError(_bound_message(gains, postures, loop, joint_names, bound, source, g_m,
+                                         "is unstable"),
+                          value=round(bound.factor, 3), valid=f"g* ≥ {g_m:g}")
+    if bound.factor < g_m * 0.99:      # 1 %: the bisection's tolerance (sized gains pass)
+        log.warning("%s", _bound_message(gains, postures, loop, joint_names, bound, source, g_m,
+                                         f"keeps less than the gain margin {g_m:g}"))
+    return bound
 
 
-def required_sample_rate(gains, joint: int, inertia: float, loop: SampledLoop,
+def required_sample_rate(gains, postures: ArmPostures, loop: SampledLoop,
                          margin: float) -> float:
-    """The lowest sample rate, Hz, at which `joint` keeps the gain margin with these gains
-    (the delay stays `loop.delay_samples` samples); 1e7 Hz when none below that does."""
+    """The lowest sample rate, Hz, at which these gains keep the gain margin `margin` (the
+    delay stays `loop.delay_samples` samples; found to 1 %); 1e7 Hz when none below that
+    does. With `margin` 1 it is the rate at which the arm's sampled loop loses stability."""
     def factor(rate: float) -> float:
         at = SampledLoop(1.0 / rate, loop.delay_samples, loop.actuator_time_constant)
-        return stability_factor(inertia, float(gains.k_damping[joint]),
-                                float(gains.k_stiffness[joint]), float(gains.sigma),
-                                float(gains.filter_pole[joint]),
-                                float(gains.filter_gain[joint]), at, joint=joint)
+        return arm_stability_bound(gains, postures, at).factor
+
     lo = hi = 1.0 / loop.period
-    while factor(hi) < margin:
-        lo, hi = hi, hi * 2.0
-        if hi > 1e7:
-            return 1e7
+    if factor(hi) < margin:
+        while factor(hi) < margin:
+            lo, hi = hi, hi * 2.0
+            if hi > 1e7:
+                return 1e7
+    else:
+        while factor(lo) >= margin:
+            lo, hi = lo / 2.0, lo
+            if lo < 1e-3:
+                return float(hi)
     while hi / lo > 1.01:
         mid = np.sqrt(lo * hi)
         lo, hi = (lo, mid) if factor(mid) >= margin else (mid, hi)
     return float(hi)
 
 
-def _bound_message(gains, m_eff, loop, names, factors, joints, source, g_m, verdict) -> str:
+def _bound_message(gains, postures, loop, names, bound, source, g_m, verdict) -> str:
     rate = 1.0 / loop.period
-    where = f"{rate:g} Hz" + (f", {loop.delay_samples} samples of delay"
+    where = f"{rate:g} Hz" + (f" with {loop.delay_samples} samples of delay"
                               if loop.delay_samples else "")
-    lines = []
-    safe_d = np.array(gains.k_damping, float).copy()
-    safe_s = np.array(gains.k_stiffness, float).copy()
-    need = 0.0
-    for i in joints:
-        kd, ks, g = float(gains.k_damping[i]), float(gains.k_stiffness[i]), float(factors[i])
-        safe_d[i], safe_s[i] = kd * g / g_m, ks * g / g_m
-        need = max(need, required_sample_rate(gains, int(i), float(m_eff[i]), loop, g_m))
-        lines.append(f"joint {names[i]}: K_ϑ = {kd:.4g}, K_σ = {ks:.4g} N·m on its effective "
-                     f"inertia {m_eff[i]:.3g} kg·m² (stable up to {g:.3g}× these gains; with "
-                     f"the margin {g_m:g}: K_ϑ ≤ {safe_d[i]:.3g}, K_σ ≤ {safe_s[i]:.3g} N·m)")
+    k = int(np.argmin(np.abs(postures.times - bound.time)))
+    m_eff = 1.0 / np.diag(postures.inverse_inertia[k])
+    shares = np.argsort(bound.participation)[::-1]
+    shares = [int(i) for i in shares if bound.participation[i] >= 0.1][:4]
+    joints = ", ".join(f"{names[i]} ({100 * bound.participation[i]:.0f} %, K_ϑ = "
+                       f"{float(gains.k_damping[i]):.3g}, K_σ = {float(gains.k_stiffness[i]):.3g}"
+                       f" N·m, effective inertia {m_eff[i]:.3g} kg·m²)" for i in shares)
+    safe = _scaled(gains, scale_to_margin(gains, postures, loop, g_m))
+    need = required_sample_rate(gains, postures, loop, g_m)
 
     def vec(v) -> str:
         return ",".join(f"{x:.4g}" for x in v)
-    return (f"{source}: the sampled loop at {where} {verdict} on "
-            f"{len(joints)} joint(s) (docs/theory.md §8) — " + "; ".join(lines)
-            + f". Change one of: lower the gains (--gain k_damping={vec(safe_d)} --gain "
-              f"k_stiffness={vec(safe_s)}, or gains.k_damping / gains.k_stiffness in the file), "
-              f"sample faster (--sample-rate {need:.0f} or more, [sensor] sample_rate_hz), or "
-              f"re-tune at this rate (oft tune … --sample-rate {rate:g})")
+    return (f"{source}: the sampled loop at {where} {verdict} (docs/theory.md §8): it is stable "
+            f"up to {bound.factor:.3g}× these K_ϑ, K_σ, and its fastest mode, at the posture "
+            f"of t = {bound.time:.2f} s, moves joints {joints}. Change one of: lower the gains "
+            f"to keep the margin {g_m:g} (--gain k_damping={vec(safe.k_damping)} --gain "
+            f"k_stiffness={vec(safe.k_stiffness)}, or gains.k_damping / gains.k_stiffness in "
+            f"an experiment or preset file), sample faster (--sample-rate {need:.0f} or more, "
+            f"[sensor] sample_rate_hz), or re-tune at this rate (oft tune … --sample-rate "
+            f"{rate:g})")

@@ -147,6 +147,140 @@ def stability_factor(inertia: float, k_damping: float, k_stiffness: float, sigma
     def stable(factor: float) -> bool:
         return jl.stable(factor * k_damping, factor * k_stiffness)
 
+    return _bisect_factor(stable, upper, tolerance)
+
+
+@dataclass(frozen=True)
+class ArmPostures:
+    """The postures a trajectory visits, as the sampled loop sees them.
+
+    Attributes:
+        times: instants t, s, (P,).
+        inverse_inertia: M(q_d(t))⁻¹, 1/(kg·m²), (P, n, n), armature included.
+    """
+
+    times: np.ndarray
+    inverse_inertia: np.ndarray
+
+    @classmethod
+    def along(cls, robot, trajectory, duration: float, samples: int = 201) -> "ArmPostures":
+        """`samples` postures evenly spaced over [0, duration] s of `trajectory` on `robot`
+        (its mass matrix includes its armature: Pinocchio's CRBA adds ``model.armature``)."""
+        t = np.linspace(0.0, float(duration), int(samples))
+        q = trajectory.evaluate(t).q
+        return cls(t, np.array([np.linalg.inv(robot.mass_matrix(qk)) for qk in q]))
+
+    @property
+    def effective_inertia(self) -> np.ndarray:
+        """min over the postures of 1/(M⁻¹)_ii per joint, kg·m²."""
+        return 1.0 / np.max(np.diagonal(self.inverse_inertia, axis1=1, axis2=2), axis=0)
+
+    def fastest_mode(self, weight) -> tuple[float, int, np.ndarray]:
+        """(λ, posture index, mode shape v²) of the largest λ_max(W^½ M⁻¹ W^½) over the
+        postures, W = diag(weight) (N·m per rad of the fast mode: K_ϑ B + K_σ σ); λ is ω²."""
+        root = np.sqrt(np.asarray(weight, float))
+        lam, vec = np.linalg.eigh(root[None, :, None] * self.inverse_inertia
+                                  * root[None, None, :])
+        k = int(np.argmax(lam[:, -1]))
+        v = vec[k][:, -1] ** 2
+        return float(lam[k, -1]), k, v / v.sum()
+
+
+def effective_inertia(robot, trajectory, duration: float, samples: int = 201) -> np.ndarray:
+    """min over the trajectory's postures of 1/(M(q_d(t))⁻¹)_ii per joint, kg·m² (kg for a
+    prismatic joint): the inertia a torque on joint i alone meets when the other joints are
+    free (`ArmPostures.along` for the postures)."""
+    return ArmPostures.along(robot, trajectory, duration, samples).effective_inertia
+
+
+def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, filter_pole,
+                    filter_gain, loop: SampledLoop) -> np.ndarray:
+    """Transition matrix over one period of the whole arm's linearised sampled loop at one
+    posture: M q̃̈ = −τ_fb couples the joints through M⁻¹ (`m_inv`, (n, n), 1/(kg·m²)); each
+    joint has its own filter, gains (N·m, (n,)) and optional actuator lag. State (q̃, q̃̇,
+    [τ_a,] x_c, the delay line), n values each."""
+    n = m_inv.shape[0]
+    kd, ks = np.broadcast_to(k_damping, (n,)), np.broadcast_to(k_stiffness, (n,))
+    a_f, b_f = np.broadcast_to(filter_pole, (n,)), np.broadcast_to(filter_gain, (n,))
+    t_s, d, eye, zero = loop.period, int(loop.delay_samples), np.eye(n), np.zeros((n, n))
+    if loop.actuator_time_constant is None:
+        n_p = 2
+        ad = np.block([[eye, t_s * eye], [zero, eye]])
+        bd = np.vstack([-0.5 * t_s ** 2 * m_inv, -t_s * m_inv])
+    else:
+        from scipy.linalg import expm
+
+        n_p = 3
+        inv_lag = np.diag(1.0 / np.array([loop.lag(i) for i in range(n)]))
+        f = np.block([[zero, eye, zero], [zero, zero, -m_inv], [zero, zero, -inv_lag]])
+        block = np.zeros((4 * n, 4 * n))
+        block[:3 * n, :3 * n], block[:3 * n, 3 * n:] = f * t_s, np.vstack([zero, zero,
+                                                                        inv_lag]) * t_s
+        phi = expm(block)
+        ad, bd = phi[:3 * n, :3 * n], phi[:3 * n, 3 * n:]
+    size = (n_p + 1 + d) * n
+    i_x = n_p * n
+    y = np.zeros((n, size))                      # the measured error: q̃_k, or slot d of the line
+    y[np.arange(n), (0 if d == 0 else i_x + d * n) + np.arange(n)] = 1.0
+    x_rows = np.zeros((n, size))
+    x_rows[np.arange(n), i_x + np.arange(n)] = 1.0
+    u = (kd * b_f + ks * sigma)[:, None] * y + kd[:, None] * x_rows
+    m = np.zeros((size, size))
+    m[:n_p * n, :n_p * n] = ad
+    m[:n_p * n] += bd @ u
+    decay = np.exp(-a_f * t_s)
+    m[i_x:i_x + n] = decay[:, None] * x_rows - ((1.0 - decay) * b_f)[:, None] * y
+    for j in range(d):                            # slot 1 ← q̃_k, slot j+1 ← slot j
+        src = np.arange(n) if j == 0 else i_x + j * n + np.arange(n)
+        m[i_x + (j + 1) * n + np.arange(n), src] = 1.0
+    return m
+
+
+@dataclass(frozen=True)
+class LoopBound:
+    """How far an arm's feedback gains are from the sampled loop's stability limit.
+
+    Attributes:
+        factor: g*, the factor on every K_ϑ,i and K_σ,i at which the loop loses stability
+            (> 1: stable; the sizing keeps `GainSizing.stability_margin`).
+        time: s, the trajectory instant whose posture sets g* (the fastest modes).
+        participation: per joint, the share (sum 1) of the fastest mode at that posture.
+    """
+
+    factor: float
+    time: float
+    participation: np.ndarray
+
+
+def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 3,
+                        upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
+    """g* of validated OFT gains (per-joint arrays) along `postures`: the whole-arm loop
+    (`arm_loop_matrix`) is checked at the `candidates` postures whose fastest mode
+    λ_max(M⁻¹(K_ϑB + K_σσ)) is largest, and g* is the smallest bisected factor among them
+    (relative `tolerance`, stable side)."""
+    kd, ks = np.asarray(gains.k_damping, float), np.asarray(gains.k_stiffness, float)
+    sigma, a_f, b_f = float(gains.sigma), gains.filter_pole, gains.filter_gain
+    root = np.sqrt(kd * np.asarray(b_f, float) + ks * sigma)
+    m_inv = postures.inverse_inertia
+    lam, vec = np.linalg.eigh(root[None, :, None] * m_inv * root[None, None, :])
+    order = np.argsort(lam[:, -1])[::-1][:candidates]
+
+    def stable(factor: float, k: int) -> bool:
+        return spectral_radius(arm_loop_matrix(m_inv[k], factor * kd, factor * ks, sigma,
+                                               a_f, b_f, loop)) < 1.0
+
+    best, where = upper, int(order[0])
+    for k in order:
+        g = _bisect_factor(lambda f: stable(f, int(k)), upper, tolerance)
+        if g < best:
+            best, where = g, int(k)
+    v = vec[where][:, -1] ** 2
+    return LoopBound(float(best), float(postures.times[where]), v / v.sum())
+
+
+def _bisect_factor(stable, upper: float, tolerance: float) -> float:
+    """The largest factor f (a lower bound within `tolerance`) with stable(f), scanning by 2
+    from 1; `upper` if stable there, 0 if even 1e-6 is unstable."""
     if stable(1.0):
         lo = 1.0
         while stable(lo * 2.0):
@@ -165,26 +299,3 @@ def stability_factor(inertia: float, k_damping: float, k_stiffness: float, sigma
         mid = np.sqrt(lo * hi)
         lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return float(lo)
-
-
-def effective_inertia(robot, trajectory, duration: float, samples: int = 201) -> np.ndarray:
-    """min over the trajectory's postures of 1/(M(q_d(t))⁻¹)_ii per joint, kg·m² (kg for a
-    prismatic joint): the inertia a torque on joint i alone meets when the other joints are
-    free. `samples` postures evenly spaced over [0, duration] s; the robot's mass matrix
-    includes its armature (Pinocchio's CRBA adds ``model.armature``)."""
-    t = np.linspace(0.0, float(duration), int(samples))
-    q = trajectory.evaluate(t).q
-    out = np.full(robot.nv, np.inf)
-    for qk in q:
-        out = np.minimum(out, 1.0 / np.diag(np.linalg.inv(robot.mass_matrix(qk))))
-    return out
-
-
-def joint_stability_factors(gains, inertia, loop: SampledLoop) -> np.ndarray:
-    """g* of every joint for validated OFT gains (per-joint arrays) on effective inertias
-    `inertia` (kg·m²)."""
-    return np.array([stability_factor(float(inertia[i]), float(gains.k_damping[i]),
-                                      float(gains.k_stiffness[i]), float(gains.sigma),
-                                      float(gains.filter_pole[i]), float(gains.filter_gain[i]),
-                                      loop, joint=i)
-                     for i in range(len(inertia))])

@@ -17,7 +17,7 @@ from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, bu
 from ..controllers.base import Controller
 from ..controllers.gains import OFTGains
 from ..controllers.sizing import GainSizing, check_sampled_gains, margin_sized_gains
-from ..controllers.stability import SampledLoop, effective_inertia
+from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base_parameters import BaseParameterRegressor
@@ -139,6 +139,11 @@ def build_run(spec: RunSpec) -> BuiltRun:
                           "in an experiment file), or use the pinocchio plant (--plant "
                           "pinocchio) for continuous-time feedback",
                           value=None, valid="sample_rate_hz > 0")
+    if spec.plant.engine == "mujoco" and "smoothing" in spec.plant.friction_coefficients:
+        log.warning("the MuJoCo plant's Coulomb friction is its frictionloss constraint, which "
+                    "has no smoothing: the Coulomb smoothing ε = %s rad/s given for the plant "
+                    "(--coulomb-smoothing, [plant] coulomb_smoothing) is not used; leave it out, "
+                    "or use --plant pinocchio", spec.plant.friction_coefficients["smoothing"])
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
@@ -146,9 +151,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
     name, trajectory = _trajectory(spec, robot)
     peak = check_feasibility(robot, trajectory, spec.duration)
     loop = SampledLoop.of(spec.sensor, plant.actuator_time_constant)
-    m_eff = (None if loop is None
-             else effective_inertia(plant.robot, trajectory, spec.duration))
-    regressor, gains, theta = _model(spec, robot, trajectory, peak, loop, m_eff)
+    postures = (None if loop is None
+                else ArmPostures.along(plant.robot, trajectory, spec.duration))
+    regressor, gains, theta = _model(spec, robot, trajectory, peak, loop, postures)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
               else options.effective_dt)
     setup = ControllerSetup(regressor, trajectory, gains, spec.theta0_scale * theta, period)
@@ -156,7 +161,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
     if loop is not None and isinstance(controller.gains, OFTGains):
-        check_sampled_gains(controller.gains, m_eff, loop, robot.joint_names,
+        check_sampled_gains(controller.gains, postures, loop, robot.joint_names,
                             source=_gain_source(spec, robot))
     return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                     options, peak, setup, plant)
@@ -209,10 +214,10 @@ def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:
 
 
 def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | None = None,
-           m_eff=None):
+           postures: ArmPostures | None = None):
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
-    base parameters and margin-sized gains on any other (within the sampled-data bound on the
-    effective inertias `m_eff` when `loop` is sampled); a preset file replaces the gains."""
+    base parameters and margin-sized gains on any other (within the sampled-data bound along
+    the plant's `postures` when `loop` is sampled); a preset file replaces the gains."""
     if _is_two_link(robot):
         regressor: Regressor = TwoLinkRegressor()
         gains = None
@@ -234,7 +239,7 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
     elif gains is None:
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
         gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
-                                   loop=loop, effective_inertia=m_eff)
+                                   loop=loop, postures=postures)
     return regressor, gains, theta
 
 

@@ -120,16 +120,16 @@ def simulate_mujoco(robot: Robot | PinocchioPlant, controller: Controller,
 
 
 def _viscous_coulomb(friction):
-    """(f_v, f_c) of a friction model MuJoCo can represent (viscous damping + frictionloss)."""
+    """(f_v, f_c) of a friction model MuJoCo can represent (viscous damping + frictionloss).
+
+    MuJoCo's Coulomb friction is its frictionloss soft constraint, so the model's smoothing ε
+    is not used (`build_run` warns when a user sets one for this engine)."""
     bad = [t for t in friction.terms if t not in ("viscous", "coulomb")]
     if bad:
         raise ConfigError(f"friction terms {bad} cannot be represented on the MuJoCo plant "
                           f"(it has viscous damping and Coulomb frictionloss only); valid: "
                           f"'viscous', 'coulomb' (or use engine 'pinocchio')",
                           value=friction.model, valid=["viscous", "coulomb"])
-    if "coulomb" in friction.terms:
-        log.warning("the MuJoCo plant's Coulomb friction is its frictionloss soft constraint: "
-                    "the smoothing ε of %s is not used", friction.model)
     n = friction.num_joints
     zero = np.zeros(n)
     return (zero if friction.viscous is None else np.asarray(friction.viscous, float),

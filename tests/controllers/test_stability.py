@@ -1,0 +1,203 @@
+"""The sampled-data stability bound (docs/theory.md §8): the loop matrix against the closed-form
+characteristic polynomial, the continuous-time limit, the effective inertia of the two-link
+arm in closed form, the bound against the simulator, and the checks that `build_run` makes."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from oft_control.controllers.gains import OFTGains
+from oft_control.controllers.sizing import (GainSizing, check_sampled_gains, margin_sized_gains,
+                                            required_sample_rate)
+from oft_control.controllers.stability import (ArmPostures, SampledLoop, arm_loop_matrix,
+                                               arm_stability_bound, effective_inertia,
+                                               loop_matrix, spectral_radius, stability_factor)
+from oft_control.errors import ConfigError
+from oft_control.experiments.run_spec import RunSpec, build_run, simulate_built
+from oft_control.simulation import SensorModel, SimulationOptions
+
+SIGMA, A, B = 10.0, 30.0, 90.0
+
+
+def closed_form_roots(m, k_damping, k_stiffness, period, delay):
+    """Roots of 2M z^d (z−1)²(z−a) + T²(z+1)[K_ϑ B (z−1) + K_σ σ (z−a)], a = e^{−AT}: the
+    ZOH double integrator T²(z+1)/(2M(z−1)²) closed by the held filter B(z−1)/(z−a)."""
+    z, a = np.poly1d([1.0, 0.0]), np.exp(-A * period)
+    p = (2 * m * z ** delay * (z - 1) ** 2 * (z - a)
+         + period ** 2 * (z + 1) * (k_damping * B * (z - 1) + k_stiffness * SIGMA * (z - a)))
+    return p.r
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3])
+def test_loop_matrix_matches_the_closed_form_polynomial(delay):
+    """Eigenvalues of the transition matrix = roots of the closed-form polynomial (1e-9)."""
+    m, kd, ks, period = 0.585, 10.0, 10.0, 1e-3     # two-link joint 2, `recommended` gains
+    eig = np.linalg.eigvals(loop_matrix(m, kd, ks, SIGMA, A, B, period, delay))
+    roots = closed_form_roots(m, kd, ks, period, delay)
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(roots), atol=1e-9)
+
+
+def test_fast_sampling_tends_to_the_continuous_roots():
+    """T → 0: ln(eigenvalues)/T → the roots s of M s³ + M A s² + (K_ϑB + K_σσ)s + K_σσA, the
+    error shrinking like T (the hold's half-sample lag): < 1e-4 relative at T = 1 µs, ten
+    times smaller than at 10 µs (±20 %)."""
+    m, kd, ks = 0.05, 3.0, 2.0
+    s = np.sort_complex(np.roots([m, m * A, kd * B + ks * SIGMA, ks * SIGMA * A]))
+    err = []
+    for period in (1e-5, 1e-6):
+        eig = np.linalg.eigvals(loop_matrix(m, kd, ks, SIGMA, A, B, period))
+        err.append(np.max(np.abs(np.sort_complex(np.log(eig) / period) - s) / np.abs(s)))
+    assert err[1] < 1e-4
+    assert err[1] / err[0] == pytest.approx(0.1, rel=0.2)
+
+
+def test_a_fast_actuator_lag_is_the_loop_without_lag():
+    """T_a = 1e-9 s: the lag's pole sits at ≈ 0 and the others are the lag-free loop's (1e-6)."""
+    m, kd, ks, period = 0.585, 10.0, 10.0, 1e-3
+    plain = np.sort_complex(np.linalg.eigvals(loop_matrix(m, kd, ks, SIGMA, A, B, period)))
+    lagged = np.linalg.eigvals(loop_matrix(m, kd, ks, SIGMA, A, B, period, lag=1e-9))
+    lagged = np.sort_complex(lagged[np.abs(lagged) > 1e-6])
+    np.testing.assert_allclose(lagged, plain, atol=1e-6)
+    slow = spectral_radius(loop_matrix(m, 20 * kd, 20 * ks, SIGMA, A, B, period, lag=5e-3))
+    assert slow > spectral_radius(loop_matrix(m, 20 * kd, 20 * ks, SIGMA, A, B, period))
+
+
+def test_stability_factor_brackets_the_limit_and_scales_with_inertia():
+    """g* is stable, 1.002 g* is not; the loop depends on K/M only, so g* ∝ M; at 1 kHz the fast
+    mode √(k*(B+σ)/M) at the limit is ≈ 231 rad/s (d = 0), a delay of one sample lowers it."""
+    loop = SampledLoop(1e-3)
+    g = stability_factor(0.585, 10.0, 10.0, SIGMA, A, B, loop)
+    assert spectral_radius(loop_matrix(0.585, 10 * g, 10 * g, SIGMA, A, B, 1e-3)) < 1
+    assert spectral_radius(loop_matrix(0.585, 10.03 * g, 10.03 * g, SIGMA, A, B, 1e-3)) > 1
+    g2 = stability_factor(2 * 0.585, 10.0, 10.0, SIGMA, A, B, loop)
+    assert g2 == pytest.approx(2 * g, rel=5e-3)
+    k_star = stability_factor(1.0, 1.0, 1.0, SIGMA, A, B, loop)
+    assert np.sqrt(k_star * (B + SIGMA)) == pytest.approx(231, abs=1)
+    assert stability_factor(1.0, 1.0, 1.0, SIGMA, A, B, SampledLoop(1e-3, 1)) < k_star / 2
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_arm_loop_decouples_into_modes(delay):
+    """Whole-arm loop on a random M (n = 4), K_ϑ = K_σ = K: its eigenvalues are the union of the
+    one-joint loops with K/M = each eigenvalue of M⁻¹K (modal decoupling, 1e-10); with a
+    diagonal M and different gains, filters and lags per joint: the union of the joints' loops."""
+    rng = np.random.default_rng(0)
+    r = rng.standard_normal((4, 4))
+    m_inv = np.linalg.inv(r @ r.T + 0.5 * np.eye(4))
+    k, loop = np.array([3.0, 1.0, 2.0, 0.5]), SampledLoop(1e-3, delay)
+    eig = np.linalg.eigvals(arm_loop_matrix(m_inv, k, k, SIGMA, A, B, loop))
+    modes = np.linalg.eigvals(m_inv @ np.diag(k)).real
+    ref = np.concatenate([np.linalg.eigvals(loop_matrix(1 / lam, 1.0, 1.0, SIGMA, A, B, 1e-3,
+                                                        delay)) for lam in modes])
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(ref), atol=1e-10)
+    m_ii, kd, ks = np.array([1.0, 2.0, 0.5, 0.1]), np.arange(1.0, 5.0), np.arange(4.0, 0.0, -1)
+    a_f, b_f, lags = np.array([30, 20, 10, 5.0]), np.array([90, 80, 70, 60.0]), (4e-3, 1e-3, 2e-3, 5e-3)
+    lagged = SampledLoop(1e-3, delay, lags)
+    eig = np.linalg.eigvals(arm_loop_matrix(np.diag(1 / m_ii), kd, ks, SIGMA, a_f, b_f, lagged))
+    ref = np.concatenate([np.linalg.eigvals(loop_matrix(m_ii[i], kd[i], ks[i], SIGMA, a_f[i],
+                                                        b_f[i], 1e-3, delay, lags[i]))
+                          for i in range(4)])
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(ref), atol=1e-10)
+
+
+def test_effective_inertia_of_the_two_link_arm_in_closed_form(two_link):
+    """min over T1 of 1/(M⁻¹)_ii = det M / M_jj with M11 = θ1+θ3+2θ2c2, M12 = θ1+θ2c2,
+    M22 = θ1 (θ = 1.6667, 2.5, 8.3333): the closed form on the same postures (1e-9 relative)."""
+    from oft_control.trajectory import paper_trajectory
+
+    traj = paper_trajectory("T1")
+    got = effective_inertia(two_link, traj, 20.0, samples=201)
+    q2 = traj.evaluate(np.linspace(0, 20, 201)).q[:, 1]
+    t1, t2, t3 = 5 / 3, 2.5, 25 / 3
+    m11, m12, m22 = t1 + t3 + 2 * t2 * np.cos(q2), t1 + t2 * np.cos(q2), t1
+    det = m11 * m22 - m12 ** 2
+    np.testing.assert_allclose(got, [np.min(det / m22), np.min(det / m11)], rtol=1e-9)
+    assert got[1] < 0.36 * two_link.mass_matrix(traj.offset)[1, 1]   # far below M_22 = 1.667
+
+
+def test_the_bound_predicts_the_simulator_on_the_two_link_arm():
+    """Exact fixed model, `recommended` gains: the whole-arm bound puts the stability limit at
+    f* ≈ 59.5 Hz (joint by joint on the effective inertias it would be 42 Hz: the coupling
+    matters). The full nonlinear sampled simulation, 6 s from a 2 mrad offset: at 0.84 f*
+    (50 Hz) the error grows, its max over 2–6 s above 3× that of the first second; at 1.26 f*
+    (75 Hz) it decays, below the first second's."""
+    spec = RunSpec(controller="oft_fixed_model", theta0_scale=1.0, duration=6.0,
+                   q0_offset=(0.0, 0.002))
+    built = build_run(spec)
+    postures = ArmPostures.along(built.robot, built.trajectory, 6.0)
+    f_star = required_sample_rate(built.controller.gains, postures, SampledLoop(1e-3), 1.0)
+    assert 55 < f_star < 64
+    growth = {}
+    for rate in (50.0, 75.0):
+        options = SimulationOptions(duration=6.0, sensor=SensorModel(sample_rate_hz=rate),
+                                    q0_offset=(0.0, 0.002)).validated(2)
+        r = simulate_built(replace(built, options=options))
+        e = np.abs(r.tracking_error).max(axis=1)
+        assert r.status == "ok"
+        growth[rate] = e[r.t >= 2.0].max() / e[r.t < 1.0].max()
+    assert growth[50.0] > 3.0
+    assert growth[75.0] < 1.0
+
+
+def _postures(m_inv):
+    return ArmPostures(np.zeros(1), np.asarray(m_inv, float)[None])
+
+
+def test_sampled_sizing_keeps_the_margin_and_continuous_sizing_is_unchanged():
+    """Continuous time: K_i = min(share·margin, M_ii ω²/(B+σ)) as before. Sampled, on a
+    diagonal M (decoupled joints): a joint above the bound gets exactly k*·M_ii/g_m (k* the
+    one-joint limit of K/M), the others keep their gains; on a coupled M the arm keeps g* ≥ g_m
+    and the joint that carries the fast mode is lowered most."""
+    limit, peak = np.array([50.0, 50.0, 20.0]), np.array([10.0, 20.0, 0.5])
+    m_ii, loop = np.array([0.15, 0.4, 0.002]), SampledLoop(1e-3)
+    plain = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0])
+    np.testing.assert_allclose(plain.k_damping, np.minimum(0.25 * (limit - peak),
+                                                           m_ii * 80 ** 2 / 100))
+    m_eff = np.array([0.0097, 0.26, 0.002])
+    sized = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0], loop=loop,
+                               postures=_postures(np.diag(1 / m_eff)))
+    k_star = stability_factor(1.0, 1.0, 1.0, SIGMA, A, B, loop)
+    assert sized.k_damping[0] == pytest.approx(k_star * m_eff[0] / 2, rel=5e-3)
+    np.testing.assert_allclose(sized.k_damping[1:], plain.k_damping[1:])
+    coupled = np.array([[1 / 0.0097, -15.0, 0.0], [-15.0, 1 / 0.26, 0.0], [0.0, 0.0, 500.0]])
+    sized = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0], loop=loop,
+                               postures=_postures(coupled))
+    bound = arm_stability_bound(sized.validated(3, 2), _postures(coupled), loop)
+    assert bound.factor >= 2.0 * 0.99
+    ratio = sized.k_damping / plain.k_damping
+    assert ratio[0] == ratio.min() < 1
+    with pytest.raises(ConfigError, match="stability_margin"):
+        GainSizing(stability_margin=0.5)
+
+
+def test_gains_beyond_the_bound_are_refused_and_thin_ones_warned(caplog):
+    """--gain beyond the limit on the UR5's last wrist joint: refused before simulating, naming
+    the joint, the bound and what to change; between the limit and the margin: a warning."""
+    spec = RunSpec(robot="ur5", duration=2.0, sensor=SensorModel(sample_rate_hz=1000.0))
+    built = build_run(spec)
+    m_eff = effective_inertia(built.plant.robot, built.trajectory, 2.0)
+    k_star = stability_factor(m_eff[5], 1.0, 1.0, SIGMA, A, B, SampledLoop(1e-3))
+    k = list(built.controller.gains.k_damping)
+    with pytest.raises(ConfigError) as info:
+        build_run(replace(spec, gains={"k_damping": k[:5] + [1.3 * k_star],
+                                       "k_stiffness": k[:5] + [1.3 * k_star]}))
+    text = str(info.value)
+    for part in ("is unstable", "moves joints wrist_3_joint (", "--gain k_damping=",
+                 "--sample-rate", "oft tune", "1000 Hz", "effective inertia"):
+        assert part in text
+    with caplog.at_level(logging.WARNING):
+        build_run(replace(spec, gains={"k_damping": k[:5] + [0.7 * k_star],
+                                       "k_stiffness": k[:5] + [0.7 * k_star]}))
+    assert "keeps less than the gain margin 2" in caplog.text and "wrist_3_joint" in caplog.text
+
+
+def test_check_names_the_flag_for_mujoco_without_a_sample_rate():
+    """`oft run --plant mujoco` without --sample-rate: the message names --sample-rate and the key."""
+    from oft_control.model.plant_spec import PlantSpec
+
+    with pytest.raises(ConfigError, match=r"--sample-rate 1000.*sample_rate_hz"):
+        build_run(RunSpec(plant=PlantSpec(engine="mujoco")))
