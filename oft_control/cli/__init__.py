@@ -10,6 +10,7 @@ import sys
 
 from ..errors import OftError
 from . import animate, bench, check, experiment, robots, run, tune
+from .args import flag_hint
 from .run import format_summary  # noqa: F401  (public: the README test prints it)
 
 DESCRIPTION = ("oft run reproduces the paper's two-link experiment and runs any arm; oft robots "
@@ -33,6 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _flags(parser: argparse.ArgumentParser, args) -> set[str]:
+    """The option strings of the subcommand that ran (for `args.flag_hint`)."""
+    for action in parser._subparsers._group_actions:      # the subcommands' action
+        command = action.choices.get(args.command)
+        if command is not None:
+            return set(command._option_string_actions)
+    return set()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``oft`` console script."""
     parser = build_parser()
@@ -43,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except OftError as exc:
-        print(f"oft {args.command}: error: {exc}", file=sys.stderr)
+        print(f"oft {args.command}: error: {exc}{flag_hint(str(exc), _flags(parser, args))}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"oft {args.command}: interrupted", file=sys.stderr)

@@ -149,3 +149,40 @@ def _sigterm_as_interrupt(command, args) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
 
+
+
+FLAGS_OF_KEYS = (
+    ("sample_rate_hz", "--sample-rate"), ("encoder_counts_per_rev", "--encoder-counts"),
+    ("encoder quantization", "--encoder-counts"), ("noise_std_rad", "--noise-std"),
+    ("and noise need", "--noise-std"), ("delay_samples", "--delay-samples"),
+    ("q0_offset", "--q0-offset"), ("theta0_scale", "--theta0-scale"),
+    ("torque limit", "--torque-limit"), ("torque_limit", "--torque-limit"),
+    ("adapt_friction", "--adapt-friction"), ("actuator lag", "--actuator-lag"),
+    ("actuator_time_constant", "--actuator-lag"), ("armature", "--armature"),
+    ("friction_terms", "--friction-model"), ("friction model", "--friction-model"),
+    ("engine 'pinocchio'", "--plant"), ("MuJoCo plant", "--plant"),
+    ("dt = ", "--dt"), ("duration", "--duration"), ("amplitude", "--amplitude"),
+    ("home applies", "--home"), ("trajectory '", "--trajectory"), ("preset '", "--preset"),
+    ("preset file", "--preset-file"), ("plant URDF", "--plant-urdf"),
+    ("needs ['viscous'", "--viscous"), ("'coulomb']", "--coulomb"),
+)
+"""(text a library message uses for a setting, the ``oft`` flag that sets it): the library
+names its keys (``sample_rate_hz``, as in Python and experiment files); `flag_hint` adds the
+command line's names to a message without rewriting it."""
+
+
+def flag_hint(message: str, flags) -> str:
+    """`` (command line: --a, --b)`` for the settings `message` names whose flag is one of
+    `flags` (the command's option strings) and not already in the message; else ''. A gain
+    named as ``gain NAME`` or ``gains.NAME`` becomes ``--gain NAME=…``."""
+    import re
+
+    found: list[str] = []
+    for key, flag in FLAGS_OF_KEYS:
+        if key in message and flag in flags and flag not in message and flag not in found:
+            found.append(flag)
+    if "--gain" in flags:
+        for name in gain_names():
+            if re.search(rf"\bgains?[ .]{name}\b", message) and f"--gain {name}" not in message:
+                found.append(f"--gain {name}=…")
+    return f" (command line: {', '.join(found)})" if found else ""

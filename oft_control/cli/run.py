@@ -112,6 +112,10 @@ def cmd_run(args) -> int:
         check_html_robot(built.robot)
     times["build"] = time.perf_counter() - start
     log.info("build: %.2f s (robot, regressor, trajectory, feasibility check)", times["build"])
+    from ..simulation.warm import COMPILE_SECONDS, cache_is_cold
+    if cache_is_cold():
+        print(f"oft run: compiling the simulation kernels once ({COMPILE_SECONDS}; later runs "
+              f"load them from the cache)", file=sys.stderr, flush=True)
     _stage(f"simulating {spec.duration:g} s …")
     mark = time.perf_counter()
     result = simulate_built(built)

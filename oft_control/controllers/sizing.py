@@ -92,10 +92,12 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         if postures is None or postures.inverse_inertia.shape[1:] != (n, n):
             raise ConfigError(f"sampled sizing needs the arm's postures ({n} × {n} inverse "
                               f"inertias along the trajectory: ArmPostures.along)")
+        floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
         trial = OFTGains(k_damping=k, k_stiffness=k, sigma=s.sigma,
                          filter_pole=np.full(n, s.filter_pole),
-                         filter_gain=np.full(n, s.filter_gain), adaptation_gain=1.0, xi=s.xi)
-        k = k * scale_to_margin(trial, postures, loop, s.stability_margin)
+                         filter_gain=np.full(n, s.filter_gain),
+                         adaptation_gain=s.gamma_scale * np.maximum(theta, floor), xi=s.xi)
+        return _scaled(trial, scale_to_margin(trial, postures, loop, s.stability_margin))
     floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     return OFTGains(k_damping=k.copy(), k_stiffness=k.copy(), sigma=s.sigma,
                     filter_pole=np.full(n, s.filter_pole), filter_gain=np.full(n, s.filter_gain),
@@ -195,35 +197,38 @@ def friction_adaptation_gains(torque_limit, peak_required_torque, column_peaks,
 
 def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float
                     ) -> np.ndarray:
-    """Per-joint factors s_i ≤ 1 on (K_ϑ,i, K_σ,i) that give validated OFT gains the gain
-    margin `margin` in the whole arm's sampled loop (docs/theory.md §8; all ones when they
-    have it). The joints that carry the fastest mode are lowered first: each step divides
-    joint i's gains by ρ^(v_i²/max v²), with v the mode shape of W^½ M⁻¹ W^½ (W = K_ϑB + K_σσ)
-    at its worst posture and ρ its λ over the target; a last uniform factor makes the exact
-    bound hold."""
+    """Factors ≤ 1 per joint on (K_ϑ,i, K_σ,i) that give validated OFT gains the gain margin
+    `margin` in the whole arm's sampled loop (docs/theory.md §8; all ones when they have it).
+    The joints that carry the fastest mode of M⁻¹ diag(K_ϑB + K_σσ) are lowered first (joint
+    i's gains divided by ρ^(v_i²/max v²), ρ the mode's λ over its target λ·g*/g_m, v the
+    mode shape at its worst posture), then a uniform factor makes the exact bound hold."""
+    n = len(np.atleast_1d(gains.k_damping))
+    scale = np.ones(n)
     bound = arm_stability_bound(gains, postures, loop)
-    scale = np.ones(len(gains.k_damping))
     if bound.factor >= margin:
         return scale
     weight = (np.asarray(gains.k_damping, float) * np.asarray(gains.filter_gain, float)
               + np.asarray(gains.k_stiffness, float) * float(gains.sigma))
     target = postures.fastest_mode(weight)[0] * bound.factor / margin
-    for _ in range(60):
-        lam, _, shape = postures.fastest_mode(scale * weight)
+    for _ in range(40):
+        lam, _, joint, _ = postures.fastest_mode(scale * weight)
         if lam <= target * 1.001:
             break
-        scale = scale * (target / lam) ** (shape / shape.max())
-    scaled = _scaled(gains, scale)
-    bound = arm_stability_bound(scaled, postures, loop)
+        scale = scale * (target / lam) ** (joint / joint.max())
+    bound = arm_stability_bound(_scaled(gains, scale), postures, loop)
     if bound.factor < margin:
         scale = scale * bound.factor / margin
     return scale
 
 
-def _scaled(gains, scale):
+def _scaled(gains, k_scale, g_scale=None):
     from dataclasses import replace
-    return replace(gains, k_damping=np.asarray(gains.k_damping, float) * scale,
-                   k_stiffness=np.asarray(gains.k_stiffness, float) * scale)
+    out = replace(gains, k_damping=np.asarray(gains.k_damping, float) * k_scale,
+                  k_stiffness=np.asarray(gains.k_stiffness, float) * k_scale)
+    if g_scale is not None:
+        gamma = np.atleast_1d(np.asarray(gains.adaptation_gain, float))
+        out = replace(out, adaptation_gain=np.broadcast_to(gamma, g_scale.shape) * g_scale)
+    return out
 
 
 def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_names,
@@ -290,9 +295,9 @@ def _bound_message(gains, postures, loop, names, bound, source, g_m, verdict) ->
         return ",".join(f"{x:.4g}" for x in v)
     return (f"{source}: the sampled loop at {where} {verdict} (docs/theory.md §8): it is stable "
             f"up to {bound.factor:.3g}× these K_ϑ, K_σ, and its fastest mode, at the posture "
-            f"of t = {bound.time:.2f} s, moves joints {joints}. Change one of: lower the gains "
-            f"to keep the margin {g_m:g} (--gain k_damping={vec(safe.k_damping)} --gain "
-            f"k_stiffness={vec(safe.k_stiffness)}, or gains.k_damping / gains.k_stiffness in "
-            f"an experiment or preset file), sample faster (--sample-rate {need:.0f} or more, "
+            f"of t = {bound.time:.2f} s, moves joints {joints}"
+            + f". Change one of: lower the gains to keep the margin {g_m:g} (--gain "
+            f"k_damping={vec(safe.k_damping)} --gain k_stiffness={vec(safe.k_stiffness)}"
+            + f"; or gains.<name> in an experiment or preset file), sample faster (--sample-rate {need:.0f} or more, "
             f"[sensor] sample_rate_hz), or re-tune at this rate (oft tune … --sample-rate "
             f"{rate:g})")

@@ -157,33 +157,76 @@ class ArmPostures:
     Attributes:
         times: instants t, s, (P,).
         inverse_inertia: M(q_d(t))⁻¹, 1/(kg·m²), (P, n, n), armature included.
+        regressor: Y_d(t) of the controller's regressor, (P, n, p), or None (a law without
+            adaptation): the adaptive law's θ̂ = Γ(Y_dᵀ q̃ + z) feeds Y_d Γ Y_dᵀ q̃ straight
+            back, a stiffness of its own.
     """
 
     times: np.ndarray
     inverse_inertia: np.ndarray
+    regressor: np.ndarray | None = None
 
     @classmethod
-    def along(cls, robot, trajectory, duration: float, samples: int = 201) -> "ArmPostures":
+    def along(cls, robot, trajectory, duration: float, samples: int = 201,
+              regressor=None) -> "ArmPostures":
         """`samples` postures evenly spaced over [0, duration] s of `trajectory` on `robot`
-        (its mass matrix includes its armature: Pinocchio's CRBA adds ``model.armature``)."""
+        (its mass matrix includes its armature: Pinocchio's CRBA adds ``model.armature``),
+        with Y_d of `regressor` (None: no adaptation stiffness)."""
         t = np.linspace(0.0, float(duration), int(samples))
-        q = trajectory.evaluate(t).q
-        return cls(t, np.array([np.linalg.inv(robot.mass_matrix(qk)) for qk in q]))
+        ref = trajectory.evaluate(t)
+        m_inv = np.array([np.linalg.inv(robot.mass_matrix(qk)) for qk in ref.q])
+        y = None if regressor is None else np.array(
+            [regressor.matrix(q, v, a) for q, v, a in zip(ref.q, ref.qd, ref.qdd)])
+        return cls(t, m_inv, y)
+
+    def with_regressor(self, regressor, trajectory) -> "ArmPostures":
+        """The same postures with Y_d of `regressor` along `trajectory` at `times`."""
+        ref = trajectory.evaluate(self.times)
+        y = np.array([regressor.matrix(q, v, a) for q, v, a in zip(ref.q, ref.qd, ref.qdd)])
+        return ArmPostures(self.times, self.inverse_inertia, y)
 
     @property
     def effective_inertia(self) -> np.ndarray:
         """min over the postures of 1/(M⁻¹)_ii per joint, kg·m²."""
         return 1.0 / np.max(np.diagonal(self.inverse_inertia, axis1=1, axis2=2), axis=0)
 
-    def fastest_mode(self, weight) -> tuple[float, int, np.ndarray]:
-        """(λ, posture index, mode shape v²) of the largest λ_max(W^½ M⁻¹ W^½) over the
-        postures, W = diag(weight) (N·m per rad of the fast mode: K_ϑ B + K_σ σ); λ is ω²."""
-        root = np.sqrt(np.asarray(weight, float))
-        lam, vec = np.linalg.eigh(root[None, :, None] * self.inverse_inertia
-                                  * root[None, None, :])
-        k = int(np.argmax(lam[:, -1]))
-        v = vec[k][:, -1] ** 2
-        return float(lam[k, -1]), k, v / v.sum()
+    def adaptation_stiffness(self, adaptation_gain) -> np.ndarray | None:
+        """K_Γ = Y_d Γ Y_dᵀ at every posture, N·m/rad, (P, n, n) (None without a regressor
+        or when Γ has another length than its columns)."""
+        if self.regressor is None:
+            return None
+        gamma = np.atleast_1d(np.asarray(adaptation_gain, float))
+        p = self.regressor.shape[2]
+        if gamma.size == 1:
+            gamma = np.full(p, gamma[0])
+        if gamma.shape != (p,):
+            return None
+        return np.einsum("tip,p,tjp->tij", self.regressor, gamma, self.regressor)
+
+    def fastest_mode(self, weight, adaptation_gain=None):
+        """The fastest linearised mode over the postures: (λ = ω², 1/s², posture index, joint
+        shares, parameter shares or None) of (W + K_Γ) v = λ M v, W = diag(weight) (N·m/rad:
+        K_ϑ B + K_σ σ per joint). With vᵀMv = 1, λ = Σ_j W_j v_j² + Σ_k Γ_k (Y_kᵀ v)²: the
+        shares are those terms over λ, joints then parameters."""
+        w = np.asarray(weight, float)
+        k_adapt = None if adaptation_gain is None else self.adaptation_stiffness(adaptation_gain)
+        stiff = np.zeros_like(self.inverse_inertia) + np.diag(w)
+        if k_adapt is not None:
+            stiff = stiff + k_adapt
+        lam = np.max(np.linalg.eigvals(self.inverse_inertia @ stiff).real, axis=1)
+        k = int(np.argmax(lam))
+        from scipy.linalg import eigh
+
+        vals, vecs = eigh(stiff[k], np.linalg.inv(self.inverse_inertia[k]))
+        v = vecs[:, -1]
+        joint = w * v ** 2
+        param = None
+        if k_adapt is not None:
+            gamma = np.broadcast_to(np.asarray(adaptation_gain, float),
+                                    (self.regressor.shape[2],))
+            param = gamma * (self.regressor[k].T @ v) ** 2
+        total = float(vals[-1])
+        return (total, k, joint / total, None if param is None else param / total)
 
 
 def effective_inertia(robot, trajectory, duration: float, samples: int = 201) -> np.ndarray:
@@ -194,10 +237,12 @@ def effective_inertia(robot, trajectory, duration: float, samples: int = 201) ->
 
 
 def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, filter_pole,
-                    filter_gain, loop: SampledLoop) -> np.ndarray:
+                    filter_gain, loop: SampledLoop, k_adapt: np.ndarray | None = None
+                    ) -> np.ndarray:
     """Transition matrix over one period of the whole arm's linearised sampled loop at one
     posture: M q̃̈ = −τ_fb couples the joints through M⁻¹ (`m_inv`, (n, n), 1/(kg·m²)); each
-    joint has its own filter, gains (N·m, (n,)) and optional actuator lag. State (q̃, q̃̇,
+    joint has its own filter, gains (N·m, (n,)) and optional actuator lag; `k_adapt`, the
+    adaptive law's Y_d Γ Y_dᵀ (N·m/rad, (n, n)), adds to the held feedback. State (q̃, q̃̇,
     [τ_a,] x_c, the delay line), n values each."""
     n = m_inv.shape[0]
     kd, ks = np.broadcast_to(k_damping, (n,)), np.broadcast_to(k_stiffness, (n,))
@@ -225,6 +270,8 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
     x_rows = np.zeros((n, size))
     x_rows[np.arange(n), i_x + np.arange(n)] = 1.0
     u = (kd * b_f + ks * sigma)[:, None] * y + kd[:, None] * x_rows
+    if k_adapt is not None:
+        u = u + k_adapt @ y
     m = np.zeros((size, size))
     m[:n_p * n, :n_p * n] = ad
     m[:n_p * n] += bd @ u
@@ -241,41 +288,54 @@ class LoopBound:
     """How far an arm's feedback gains are from the sampled loop's stability limit.
 
     Attributes:
-        factor: g*, the factor on every K_ϑ,i and K_σ,i at which the loop loses stability
-            (> 1: stable; the sizing keeps `GainSizing.stability_margin`).
+        factor: g*, the factor on every K_ϑ,i, K_σ,i and Γ_k at which the loop loses
+            stability (> 1: stable; the sizing keeps `GainSizing.stability_margin`).
         time: s, the trajectory instant whose posture sets g* (the fastest modes).
-        participation: per joint, the share (sum 1) of the fastest mode at that posture.
+        participation: per joint, the feedback's share of the fastest mode there.
+        adaptation_share: the adaptation stiffness Y_d Γ Y_dᵀ's share of it (0 without).
     """
 
     factor: float
     time: float
     participation: np.ndarray
+    adaptation_share: float = 0.0
 
 
 def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 3,
                         upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
     """g* of validated OFT gains (per-joint arrays) along `postures`: the whole-arm loop
-    (`arm_loop_matrix`) is checked at the `candidates` postures whose fastest mode
-    λ_max(M⁻¹(K_ϑB + K_σσ)) is largest, and g* is the smallest bisected factor among them
-    (relative `tolerance`, stable side)."""
+    (`arm_loop_matrix`, with the adaptation stiffness when `postures` has a regressor) is
+    checked at the `candidates` postures whose fastest mode (`ArmPostures.fastest_mode`) is
+    fastest, and g* is the smallest bisected factor among them (relative `tolerance`,
+    stable side)."""
     kd, ks = np.asarray(gains.k_damping, float), np.asarray(gains.k_stiffness, float)
     sigma, a_f, b_f = float(gains.sigma), gains.filter_pole, gains.filter_gain
-    root = np.sqrt(kd * np.asarray(b_f, float) + ks * sigma)
+    weight = kd * np.asarray(b_f, float) + ks * sigma
     m_inv = postures.inverse_inertia
-    lam, vec = np.linalg.eigh(root[None, :, None] * m_inv * root[None, None, :])
-    order = np.argsort(lam[:, -1])[::-1][:candidates]
+    k_adapt = postures.adaptation_stiffness(gains.adaptation_gain)
+    stiff = np.zeros_like(m_inv) + np.diag(weight)
+    if k_adapt is not None:
+        stiff = stiff + k_adapt
+    lam = np.max(np.linalg.eigvals(m_inv @ stiff).real, axis=1)
+    order = np.argsort(lam)[::-1][:candidates]
 
     def stable(factor: float, k: int) -> bool:
-        return spectral_radius(arm_loop_matrix(m_inv[k], factor * kd, factor * ks, sigma,
-                                               a_f, b_f, loop)) < 1.0
+        return spectral_radius(arm_loop_matrix(
+            m_inv[k], factor * kd, factor * ks, sigma, a_f, b_f, loop,
+            None if k_adapt is None else factor * k_adapt[k])) < 1.0
 
     best, where = upper, int(order[0])
     for k in order:
         g = _bisect_factor(lambda f: stable(f, int(k)), upper, tolerance)
         if g < best:
             best, where = g, int(k)
-    v = vec[where][:, -1] ** 2
-    return LoopBound(float(best), float(postures.times[where]), v / v.sum())
+    sub = ArmPostures(postures.times[where:where + 1], m_inv[where:where + 1],
+                      None if postures.regressor is None
+                      else postures.regressor[where:where + 1])
+    _, _, joint, param = sub.fastest_mode(weight, gains.adaptation_gain
+                                          if k_adapt is not None else None)
+    return LoopBound(float(best), float(postures.times[where]), joint,
+                     0.0 if param is None else float(param.sum()))
 
 
 def _bisect_factor(stable, upper: float, tolerance: float) -> float:

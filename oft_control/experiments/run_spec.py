@@ -139,6 +139,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
                           "in an experiment file), or use the pinocchio plant (--plant "
                           "pinocchio) for continuous-time feedback",
                           value=None, valid="sample_rate_hz > 0")
+    if spec.plant.engine == "mujoco" and spec.plant.actuator_time_constant is not None:
+        raise ConfigError("the MuJoCo plant has no actuator lag; use engine 'pinocchio' for "
+                          "actuator_time_constant")
     if spec.plant.engine == "mujoco" and "smoothing" in spec.plant.friction_coefficients:
         log.warning("the MuJoCo plant's Coulomb friction is its frictionloss constraint, which "
                     "has no smoothing: the Coulomb smoothing ε = %s rad/s given for the plant "

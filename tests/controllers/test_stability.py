@@ -201,3 +201,17 @@ def test_check_names_the_flag_for_mujoco_without_a_sample_rate():
 
     with pytest.raises(ConfigError, match=r"--sample-rate 1000.*sample_rate_hz"):
         build_run(RunSpec(plant=PlantSpec(engine="mujoco")))
+
+
+def test_the_adaptation_stiffness_enters_as_a_held_stiffness():
+    """θ̂ = Γ(Y_dᵀq̃ + z) feeds K_Γ = Y_d Γ Y_dᵀ q̃ back: with one joint, Y = [y1, y2] and Γ =
+    (γ1, γ2) the loop's eigenvalues are the roots of the closed-form polynomial with K_σσ(z−a)
+    + K_Γ(z−a)… i.e. K_σσ replaced by K_σσ + K_Γ, K_Γ = γ1 y1² + γ2 y2² (1e-10)."""
+    y, gamma = np.array([[[2.0, -0.5]]]), np.array([3.0, 8.0])
+    postures = ArmPostures(np.zeros(1), np.array([[[1 / 0.585]]]), y)
+    k_gamma = postures.adaptation_stiffness(gamma)[0]
+    assert k_gamma[0, 0] == pytest.approx(3.0 * 4.0 + 8.0 * 0.25)
+    eig = np.linalg.eigvals(arm_loop_matrix(postures.inverse_inertia[0], 10.0, 10.0, SIGMA, A, B,
+                                            SampledLoop(1e-3), k_gamma))
+    roots = closed_form_roots(0.585, 10.0, 10.0 + k_gamma[0, 0] / SIGMA, 1e-3, 0)
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(roots), atol=1e-10)

@@ -1,0 +1,60 @@
+"""The compiled kernels' cache: is it cold (the next run compiles, ≈ 10–20 s), and warming it.
+
+numba compiles the kernels of `simulation.kernels` on their first call and caches the machine
+code next to that file (``__pycache__/kernels.*.nbi`` and ``.nbc``, or under
+``NUMBA_CACHE_DIR``); later processes load it in well under a second. ``make`` warms the
+cache once after installing (``python -m oft_control.simulation.warm``), and ``oft run``
+announces a compile when it finds the cache cold.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+COMPILE_SECONDS = "≈ 10–20 s on an idle machine"
+"""What the first compile takes on the 2-core reference machine (stated in the announcement)."""
+
+
+def cache_is_cold() -> bool:
+    """True when no cached kernel index is found for `simulation/kernels.py` (the next
+    compiled run compiles first). A stale cache (kernels.py edited since) counts as warm."""
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    place = Path(custom) if custom else Path(__file__).resolve().parent / "__pycache__"
+    return not (place.is_dir() and any(place.rglob("kernels.*.nbi")))
+
+
+def warm() -> float:
+    """Compile (or load) the kernels by two 10 ms runs of the two-link arm, continuous and
+    sampled at 1 kHz; returns the wall time, s."""
+    from ..controllers.adaptive_oft import AdaptiveOFT
+    from ..controllers.presets import two_link_preset
+    from ..model.catalog import load_robot
+    from ..regressor.two_link import TwoLinkRegressor
+    from ..trajectory import paper_trajectory
+    from . import kernels
+    from .options import SimulationOptions
+    from .run import simulate
+    from .sensor import SensorModel
+
+    if not kernels.available():
+        return 0.0
+    start = time.perf_counter()
+    robot, regressor = load_robot("two_link"), TwoLinkRegressor()
+    theta = regressor.true_parameters(robot)
+    for sensor in (SensorModel(), SensorModel(sample_rate_hz=1000.0)):
+        ctrl = AdaptiveOFT(regressor, paper_trajectory("T1"), two_link_preset("recommended"),
+                           0.8 * theta)
+        simulate(robot, ctrl, SimulationOptions(duration=0.01, sensor=sensor, backend="numba"))
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    cold = cache_is_cold()
+    seconds = warm()
+    print(f"oft_control: simulation kernels {'compiled' if cold else 'loaded from the cache'} "
+          f"in {seconds:.1f} s")
