@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -50,7 +51,7 @@ def format_table(rows: list[dict]) -> str:
              "|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"] == "refused":
-            reason = r["message"].replace("|", "/")[:90]
+            reason = re.sub(r"/\S*/site-packages/", "…/", r["message"]).replace("|", "/")[:90]
             lines.append(f"| {r['robot']} | refused: {reason} | | | | "
                          f"{r['wall_s']:.0f} |")
             continue

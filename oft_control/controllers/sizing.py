@@ -14,6 +14,10 @@ from .stability import ArmPostures, SampledLoop, arm_stability_bound
 
 log = logging.getLogger(__name__)
 
+WARN_MARGIN = 2.0
+"""g* below which `check_sampled_gains` warns (below 1 it refuses): the arms that diverged
+sampled at 1 kHz had g* ≤ 1.4, tuned presets that track well have g* ≥ 3.3 (docs/survey.md)."""
+
 
 @dataclass(frozen=True)
 class GainSizing:
@@ -27,11 +31,12 @@ class GainSizing:
         sigma, filter_pole, filter_gain, xi: σ (1/rad), A (1/s), B, ξ shared by all joints.
         gamma_scale, gamma_floor: Γ_i = gamma_scale · max(|θ_i|, gamma_floor · max_k |θ_k|)
             for the nominal parameters θ (the floor covers parameters that are zero).
-        stability_margin: gain margin g_m ≥ 1 of the sampled loop (docs/theory.md §8): when
-            the controller is sampled, the gains are lowered (the joints of the fastest mode
-            first) until the whole arm's linearised sampled loop stays stable with every
-            K_ϑ,i, K_σ,i multiplied by g_m, on every posture the trajectory visits; gains
-            with less margin are warned about, gains beyond the limit refused.
+        stability_margin: gain margin g_m ≥ 1 the sizing keeps in the sampled loop
+            (docs/theory.md §8): when the controller is sampled, the gains are lowered (the
+            joints of the fastest mode first) until the whole arm's linearised sampled loop
+            stays stable with every K_ϑ,i, K_σ,i multiplied by g_m, on every posture the
+            trajectory visits. 4 leaves room for what the bound leaves out (the adaptation's
+            own stiffness Y_d Γ Y_dᵀ); `check_sampled_gains` warns below `WARN_MARGIN`.
     """
 
     share: float = 0.25
@@ -42,7 +47,7 @@ class GainSizing:
     xi: float = 0.2
     gamma_scale: float = 10.0
     gamma_floor: float = 1e-3
-    stability_margin: float = 2.0
+    stability_margin: float = 4.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -236,10 +241,10 @@ def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_n
     """The `LoopBound` of validated OFT gains in the arm's sampled loop (docs/theory.md §8),
     checked before a run: `ConfigError` when the linearised sampled loop is unstable
     (g* < 1), a logged warning when it keeps less than the gain margin (default
-    `GainSizing().stability_margin`). The message names the joints of the fastest mode, the
+    `WARN_MARGIN`). The message names the joints of the fastest mode, the
     bound and what to change (the gains, ``--sample-rate``, ``oft tune``). `source` says where
     the gains came from (e.g. ``--gain``, a preset file)."""
-    g_m = GainSizing().stability_margin if margin is None else float(margin)
+    g_m = WARN_MARGIN if margin is None else float(margin)
     bound = arm_stability_bound(gains, postures, loop)
     if bound.factor < 1.0:
         raise ConfigError(_bound_message(gains, postures, loop, joint_names, bound, source, g_m,

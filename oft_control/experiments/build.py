@@ -26,7 +26,7 @@ from .spec import (GAIN_SIZES, ExperimentSpec, RunConfig,
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base import Regressor
 from ..model.robot import Robot
-from .run_spec import RunSpec, build_run
+from .run_spec import RunSpec, build_run, check_sampled_run
 from ..simulation import PinocchioPlant, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -71,7 +71,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
         spec_kwargs["preset_file"] = ctrl.preset_file
-        spec_kwargs["sensor"] = sensor_model(spec.sensor, 0)   # compared with [tuned_for]
+    spec_kwargs["sensor"] = sensor_model(spec.sensor, 0)   # sampled sizing; [tuned_for]
     try:
         spec_kwargs.update(plant=spec.plant.plant_spec(base=source),
                            adapt_friction=ctrl.adapt_friction,
@@ -120,6 +120,11 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
         controller = build_controller(ctrl.name, setup, _arrays(ctrl.gains), ctrl.gain_scale)
     except ConfigError as exc:
         raise (exc if str(exc).startswith(source) else exc.located(where)) from None
+    if ctrl.gains or ctrl.gain_scale:           # build_run checked the gains it made
+        try:
+            check_sampled_run(built, controller, f"the gains of {ctrl.label or ctrl.name}")
+        except ConfigError as exc:
+            raise exc.located(where) from None
     if isinstance(controller, DiscreteStateController) and sensor.is_continuous:
         log.info("%s runs in continuous time: its finite difference becomes the dirty "
                  "derivative with time constant %g s", ctrl.name, period)

@@ -119,6 +119,9 @@ class BuiltRun:
     peak_required_torque: np.ndarray
     setup: ControllerSetup
     plant: PinocchioPlant
+    postures: ArmPostures | None = None
+    """The plant's postures along the trajectory when the sensor is sampled (the sampled
+    loop's bound, `sizing.check_sampled_gains`), else None."""
 
 
 def build_run(spec: RunSpec) -> BuiltRun:
@@ -163,11 +166,21 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
-    if loop is not None and isinstance(controller.gains, OFTGains):
-        check_sampled_gains(controller.gains, postures, loop, robot.joint_names,
-                            source=_gain_source(spec, robot))
-    return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
-                    options, peak, setup, plant)
+    built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
+                     options, peak, setup, plant, postures)
+    check_sampled_run(built, controller, _gain_source(spec, robot))
+    return built
+
+
+def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> None:
+    """Check the OFT gains of `controller` against the sampled loop's bound of `built`
+    (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing
+    in continuous time or for a law without OFT gains. `source` names the gains' origin."""
+    if built.postures is None or not isinstance(controller.gains, OFTGains):
+        return
+    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    check_sampled_gains(controller.gains, built.postures, loop, built.robot.joint_names,
+                        source=source)
 
 
 def _gain_source(spec: RunSpec, robot: Robot) -> str:
