@@ -21,8 +21,9 @@ COMPILE_SECONDS = "≈ 10–20 s on an idle machine"
 
 
 def cache_is_cold() -> bool:
-    """True when no cached kernel index is found for `simulation/kernels.py` (the next
-    compiled run compiles first). A stale cache (kernels.py edited since) counts as warm."""
+    """True when no cached kernel index is found for the compiled loop
+    (`oft_control/simulation/kernels.py`): the next compiled run compiles first. A stale
+    cache (kernels.py edited since) counts as warm."""
     custom = os.environ.get("NUMBA_CACHE_DIR")
     place = Path(custom) if custom else Path(__file__).resolve().parent / "__pycache__"
     return not (place.is_dir() and any(place.rglob("kernels.*.nbi")))
