@@ -49,10 +49,8 @@ def test_a_plant_urdf_with_other_joints_is_refused(write_urdf):
 
 def test_mujoco_refuses_what_it_cannot_represent():
     """MuJoCo has viscous damping and Coulomb frictionloss, no Stribeck/sigmoid and no lag."""
-    from oft_control.experiments.run_spec import simulate_built
     from oft_control.simulation import SensorModel
     sampled = SensorModel(sample_rate_hz=1000.0)
-    built = build_run(RunSpec(duration=0.01, sensor=sampled,
-                              plant=PlantSpec(engine="mujoco", actuator_time_constant=(0.01,))))
-    with pytest.raises(ConfigError, match="no actuator lag"):
-        simulate_built(built)
+    with pytest.raises(ConfigError, match="no actuator lag"):     # refused before building
+        build_run(RunSpec(duration=0.01, sensor=sampled,
+                          plant=PlantSpec(engine="mujoco", actuator_time_constant=(0.01,))))
