@@ -119,7 +119,10 @@ def cmd_run(args) -> int:
     _stage(f"simulating {spec.duration:g} s …")
     mark = time.perf_counter()
     result = simulate_built(built)
-    times["simulation"] = time.perf_counter() - mark
+    # one wall time: "simulation" is the loop's, as summary.json's wall_time_s; the rest of
+    # simulate_built (the plan, loading the compiled kernels) counts as building
+    times["simulation"] = float(result.wall_time_s)
+    times["build"] += max(time.perf_counter() - mark - times["simulation"], 0.0)
     log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
     figures = None
     if not args.no_plots:
