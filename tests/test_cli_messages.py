@@ -37,3 +37,15 @@ def test_a_cold_kernel_cache_is_detected(tmp_path, monkeypatch):
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "kernels._loop-420.py311.nbi").write_bytes(b"")
     assert not cache_is_cold()
+
+
+def test_one_wall_time(capsys, tmp_path):
+    """The printout's simulation stage is summary.json's wall_time_s (to the printed 0.01 s)."""
+    import json
+    import re
+
+    assert main(["run", "--duration", "0.2", "--no-plots", "--out", str(tmp_path / "r")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("wall time"))
+    printed = float(re.search(r"simulation ([0-9.]+)", line).group(1))
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert printed == round(summary["wall_time_s"], 2)
