@@ -172,6 +172,20 @@ def build_run(spec: RunSpec) -> BuiltRun:
     return built
 
 
+def sampled_stability_factor(built: BuiltRun, gains) -> float:
+    """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
+    run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
+    `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
+    refuse candidates before simulating them."""
+    if built.postures is None:
+        return float("inf")
+    from ..controllers.stability import arm_stability_bound
+
+    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    n, p = built.robot.nv, built.setup.regressor.num_parameters
+    return arm_stability_bound(gains.validated(n, p), built.postures, loop).factor
+
+
 def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> None:
     """Check the OFT gains of `controller` against the sampled loop's bound of `built`
     (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing

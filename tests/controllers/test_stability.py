@@ -150,8 +150,8 @@ def _postures(m_inv):
 def test_sampled_sizing_keeps_the_margin_and_continuous_sizing_is_unchanged():
     """Continuous time: K_i = min(share·margin, M_ii ω²/(B+σ)) as before. Sampled, on a
     diagonal M (decoupled joints): a joint above the bound gets exactly k*·M_ii/g_m (k* the
-    one-joint limit of K/M), the others keep their gains; on a coupled M the arm keeps g* ≥ g_m
-    and the joint that carries the fast mode is lowered most."""
+    one-joint limit of K/M, g_m = 4), the others keep their gains; on a coupled M the arm keeps
+    g* ≥ g_m and the joint that carries the fast mode is lowered most."""
     limit, peak = np.array([50.0, 50.0, 20.0]), np.array([10.0, 20.0, 0.5])
     m_ii, loop = np.array([0.15, 0.4, 0.002]), SampledLoop(1e-3)
     plain = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0])
@@ -161,13 +161,14 @@ def test_sampled_sizing_keeps_the_margin_and_continuous_sizing_is_unchanged():
     sized = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0], loop=loop,
                                postures=_postures(np.diag(1 / m_eff)))
     k_star = stability_factor(1.0, 1.0, 1.0, SIGMA, A, B, loop)
-    assert sized.k_damping[0] == pytest.approx(k_star * m_eff[0] / 2, rel=5e-3)
+    g_m = GainSizing().stability_margin
+    assert sized.k_damping[0] == pytest.approx(k_star * m_eff[0] / g_m, rel=5e-3)
     np.testing.assert_allclose(sized.k_damping[1:], plain.k_damping[1:])
     coupled = np.array([[1 / 0.0097, -15.0, 0.0], [-15.0, 1 / 0.26, 0.0], [0.0, 0.0, 500.0]])
     sized = margin_sized_gains(limit, peak, m_ii, [1.0, 2.0], loop=loop,
                                postures=_postures(coupled))
     bound = arm_stability_bound(sized.validated(3, 2), _postures(coupled), loop)
-    assert bound.factor >= 2.0 * 0.99
+    assert bound.factor >= g_m * 0.99
     ratio = sized.k_damping / plain.k_damping
     assert ratio[0] == ratio.min() < 1
     with pytest.raises(ConfigError, match="stability_margin"):
@@ -193,6 +194,19 @@ def test_gains_beyond_the_bound_are_refused_and_thin_ones_warned(caplog):
         build_run(replace(spec, gains={"k_damping": k[:5] + [0.7 * k_star],
                                        "k_stiffness": k[:5] + [0.7 * k_star]}))
     assert "keeps less than the gain margin 2" in caplog.text and "wrist_3_joint" in caplog.text
+
+
+def test_the_factor_a_search_can_use():
+    """`sampled_stability_factor` of a built run: ∞ in continuous time; sampled, the g* of the
+    gains given (2× the gains: half the factor, within the 0.2 % bisection)."""
+    from oft_control.experiments.run_spec import sampled_stability_factor
+
+    assert sampled_stability_factor(build_run(RunSpec(duration=1.0)), None) == float("inf")
+    built = build_run(RunSpec(duration=1.0, sensor=SensorModel(sample_rate_hz=1000.0)))
+    g = built.controller.gains
+    factor = sampled_stability_factor(built, g)
+    doubled = g.scaled(k_damping=2.0, k_stiffness=2.0)
+    assert sampled_stability_factor(built, doubled) == pytest.approx(factor / 2, rel=5e-3)
 
 
 def test_check_names_the_flag_for_mujoco_without_a_sample_rate():
