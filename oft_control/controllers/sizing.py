@@ -300,9 +300,8 @@ def _bound_message(gains, postures, loop, names, bound, source, g_m, verdict) ->
         return ",".join(f"{x:.4g}" for x in v)
     return (f"{source}: the sampled loop at {where} {verdict} (docs/theory.md §8): it is stable "
             f"up to {bound.factor:.3g}× these K_ϑ, K_σ, and its fastest mode, at the posture "
-            f"of t = {bound.time:.2f} s, moves joints {joints}"
-            + f". Change one of: lower the gains to keep the margin {g_m:g} (--gain "
-            f"k_damping={vec(safe.k_damping)} --gain k_stiffness={vec(safe.k_stiffness)}"
-            + f"; or gains.<name> in an experiment or preset file), sample faster (--sample-rate {need:.0f} or more, "
-            f"[sensor] sample_rate_hz), or re-tune at this rate (oft tune … --sample-rate "
-            f"{rate:g})")
+            f"of t = {bound.time:.2f} s, moves joints {joints}. Change one of: lower the gains "
+            f"to keep the margin {g_m:g} (--gain k_damping={vec(safe.k_damping)} --gain "
+            f"k_stiffness={vec(safe.k_stiffness)}; or gains.<name> in an experiment or preset "
+            f"file), sample faster (--sample-rate {need:.0f} or more, [sensor] "
+            f"sample_rate_hz), or re-tune at this rate (oft tune … --sample-rate {rate:g})")

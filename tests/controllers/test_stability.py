@@ -95,7 +95,8 @@ def test_the_arm_loop_decouples_into_modes(delay):
                                                         delay)) for lam in modes])
     np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(ref), atol=1e-10)
     m_ii, kd, ks = np.array([1.0, 2.0, 0.5, 0.1]), np.arange(1.0, 5.0), np.arange(4.0, 0.0, -1)
-    a_f, b_f, lags = np.array([30, 20, 10, 5.0]), np.array([90, 80, 70, 60.0]), (4e-3, 1e-3, 2e-3, 5e-3)
+    a_f, b_f = np.array([30, 20, 10, 5.0]), np.array([90, 80, 70, 60.0])
+    lags = (4e-3, 1e-3, 2e-3, 5e-3)
     lagged = SampledLoop(1e-3, delay, lags)
     eig = np.linalg.eigvals(arm_loop_matrix(np.diag(1 / m_ii), kd, ks, SIGMA, a_f, b_f, lagged))
     ref = np.concatenate([np.linalg.eigvals(loop_matrix(m_ii[i], kd[i], ks[i], SIGMA, a_f[i],
@@ -210,7 +211,7 @@ def test_the_factor_a_search_can_use():
 
 
 def test_check_names_the_flag_for_mujoco_without_a_sample_rate():
-    """`oft run --plant mujoco` without --sample-rate: the message names --sample-rate and the key."""
+    """`oft run --plant mujoco` without --sample-rate: the message names the flag and the key."""
     from oft_control.model.plant_spec import PlantSpec
 
     with pytest.raises(ConfigError, match=r"--sample-rate 1000.*sample_rate_hz"):
