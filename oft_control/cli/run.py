@@ -143,10 +143,17 @@ def cmd_run(args) -> int:
     times["build"] = time.perf_counter() - start
     log.info("build: %.2f s (robot, regressor, trajectory, feasibility check)", times["build"])
     live = _start_live(args, built)
+    from ..simulation.warm import COMPILE_SECONDS, cache_is_cold
+    if cache_is_cold():
+        print(f"oft run: compiling the simulation kernels once ({COMPILE_SECONDS}; later runs "
+              f"load them from the cache)", file=sys.stderr, flush=True)
     _stage(f"simulating {spec.duration:g} s …")
     mark = time.perf_counter()
     result = simulate_built(built, on_step=live.stream if live else None)
-    times["simulation"] = time.perf_counter() - mark
+    # one wall time: "simulation" is the loop's, as summary.json's wall_time_s; the rest of
+    # simulate_built (the plan, loading the compiled kernels) counts as building
+    times["simulation"] = float(result.wall_time_s)
+    times["build"] += max(time.perf_counter() - mark - times["simulation"], 0.0)
     log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
     figures = None
     if not args.no_plots:

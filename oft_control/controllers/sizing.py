@@ -1,13 +1,22 @@
-"""Gains for an n-joint arm from its torque margins, capped by inertia (docs/theory.md §4)."""
+"""Gains for an n-joint arm from its torque margins, capped by inertia (docs/theory.md §4) and,
+when the controller is sampled, by the stability bound of the sampled loop (§8)."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ConfigError
 from .gains import OFTGains
+from .stability import ArmPostures, SampledLoop, arm_stability_bound
+
+log = logging.getLogger(__name__)
+
+WARN_MARGIN = 2.0
+"""g* below which `check_sampled_gains` warns (below 1 it refuses): the arms that diverged
+sampled at 1 kHz had g* ≤ 1.4, tuned presets that track well have g* ≥ 3.3 (docs/survey.md)."""
 
 
 @dataclass(frozen=True)
@@ -22,6 +31,12 @@ class GainSizing:
         sigma, filter_pole, filter_gain, xi: σ (1/rad), A (1/s), B, ξ shared by all joints.
         gamma_scale, gamma_floor: Γ_i = gamma_scale · max(|θ_i|, gamma_floor · max_k |θ_k|)
             for the nominal parameters θ (the floor covers parameters that are zero).
+        stability_margin: gain margin g_m ≥ 1 the sizing keeps in the sampled loop
+            (docs/theory.md §8): when the controller is sampled, the gains are lowered (the
+            joints of the fastest mode first) until the whole arm's linearised sampled loop
+            stays stable with every K_ϑ,i, K_σ,i multiplied by g_m, on every posture the
+            trajectory visits. 4 leaves room for what the bound leaves out (the adaptation's
+            own stiffness Y_d Γ Y_dᵀ); `check_sampled_gains` warns below `WARN_MARGIN`.
     """
 
     share: float = 0.25
@@ -32,6 +47,7 @@ class GainSizing:
     xi: float = 0.2
     gamma_scale: float = 10.0
     gamma_floor: float = 1e-3
+    stability_margin: float = 4.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -41,11 +57,16 @@ class GainSizing:
         if self.share > 0.5:
             raise ConfigError(f"gain sizing share = {self.share} must be ≤ 0.5 (K_ϑ + K_σ "
                               f"would exceed the torque margin)")
+        if self.stability_margin < 1:
+            raise ConfigError(f"gain sizing stability_margin = {self.stability_margin} must be "
+                              f"≥ 1 (a factor on the gains at the stability limit)")
 
 
 def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, theta_nominal,
-                       sizing: GainSizing | None = None) -> OFTGains:
-    """Per-joint OFT gains from the torque margin, capped by inertia (docs/theory.md §4).
+                       sizing: GainSizing | None = None, loop: SampledLoop | None = None,
+                       postures: ArmPostures | None = None) -> OFTGains:
+    """Per-joint OFT gains from the torque margin, capped by inertia (docs/theory.md §4) and,
+    with a sampled `loop`, lowered into the sampled-data bound with the margin g_m (§8).
 
     Args:
         torque_limit: τ^max per joint, N·m (n,).
@@ -54,6 +75,9 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         inertia_diagonal: M_ii at the home posture, kg·m² (or kg for prismatic joints) (n,).
         theta_nominal: nominal parameters θ (p,), to scale the adaptation gain Γ.
         sizing: the sizing rules (default `GainSizing()`).
+        loop: the sampler (None: continuous time, no sampled-data bound).
+        postures: the plant's inverse inertias along the trajectory (`ArmPostures.along`),
+            needed with `loop`.
     """
     s = sizing or GainSizing()
     limit = np.asarray(torque_limit, dtype=float)
@@ -68,8 +92,18 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         raise ConfigError(f"inertia diagonal {m_ii.tolist()} must be > 0")
     cap = inertia_cap(m_ii, s.omega, s.filter_gain, s.sigma)
     k = np.minimum(s.share * margin, cap)
-    floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     n = limit.size
+    if loop is not None:
+        if postures is None or postures.inverse_inertia.shape[1:] != (n, n):
+            raise ConfigError(f"sampled sizing needs the arm's postures ({n} × {n} inverse "
+                              f"inertias along the trajectory: ArmPostures.along)")
+        floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
+        trial = OFTGains(k_damping=k, k_stiffness=k, sigma=s.sigma,
+                         filter_pole=np.full(n, s.filter_pole),
+                         filter_gain=np.full(n, s.filter_gain),
+                         adaptation_gain=s.gamma_scale * np.maximum(theta, floor), xi=s.xi)
+        return _scaled(trial, scale_to_margin(trial, postures, loop, s.stability_margin))
+    floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     return OFTGains(k_damping=k.copy(), k_stiffness=k.copy(), sigma=s.sigma,
                     filter_pole=np.full(n, s.filter_pole), filter_gain=np.full(n, s.filter_gain),
                     adaptation_gain=s.gamma_scale * np.maximum(theta, floor), xi=s.xi)
@@ -164,3 +198,110 @@ def friction_adaptation_gains(torque_limit, peak_required_torque, column_peaks,
         raise ConfigError(f"column peaks {cols.tolist()} must be finite and > 0 (a column "
                           f"that stays zero along the trajectory cannot be adapted)")
     return (s.gamma_scale * s.share * margin / cols).ravel()
+
+
+def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float
+                    ) -> np.ndarray:
+    """Factors ≤ 1 per joint on (K_ϑ,i, K_σ,i) that give validated OFT gains the gain margin
+    `margin` in the whole arm's sampled loop (docs/theory.md §8; all ones when they have it).
+    The joints that carry the fastest mode of M⁻¹ diag(K_ϑB + K_σσ) are lowered first (joint
+    i's gains divided by ρ^(v_i²/max v²), ρ the mode's λ over its target λ·g*/g_m, v the
+    mode shape at its worst posture), then a uniform factor makes the exact bound hold."""
+    n = len(np.atleast_1d(gains.k_damping))
+    scale = np.ones(n)
+    bound = arm_stability_bound(gains, postures, loop)
+    if bound.factor >= margin:
+        return scale
+    weight = (np.asarray(gains.k_damping, float) * np.asarray(gains.filter_gain, float)
+              + np.asarray(gains.k_stiffness, float) * float(gains.sigma))
+    target = postures.fastest_mode(weight)[0] * bound.factor / margin
+    for _ in range(40):
+        lam, _, joint, _ = postures.fastest_mode(scale * weight)
+        if lam <= target * 1.001:
+            break
+        scale = scale * (target / lam) ** (joint / joint.max())
+    bound = arm_stability_bound(_scaled(gains, scale), postures, loop)
+    if bound.factor < margin:
+        scale = scale * bound.factor / margin
+    return scale
+
+
+def _scaled(gains, k_scale, g_scale=None):
+    from dataclasses import replace
+    out = replace(gains, k_damping=np.asarray(gains.k_damping, float) * k_scale,
+                  k_stiffness=np.asarray(gains.k_stiffness, float) * k_scale)
+    if g_scale is not None:
+        gamma = np.atleast_1d(np.asarray(gains.adaptation_gain, float))
+        out = replace(out, adaptation_gain=np.broadcast_to(gamma, g_scale.shape) * g_scale)
+    return out
+
+
+def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_names,
+                        source: str = "the gains", margin: float | None = None):
+    """The `LoopBound` of validated OFT gains in the arm's sampled loop (docs/theory.md §8),
+    checked before a run: `ConfigError` when the linearised sampled loop is unstable
+    (g* < 1), a logged warning when it keeps less than the gain margin (default
+    `WARN_MARGIN`). The message names the joints of the fastest mode, the
+    bound and what to change (the gains, ``--sample-rate``, ``oft tune``). `source` says where
+    the gains came from (e.g. ``--gain``, a preset file)."""
+    g_m = WARN_MARGIN if margin is None else float(margin)
+    bound = arm_stability_bound(gains, postures, loop)
+    if bound.factor < 1.0:
+        raise ConfigError(_bound_message(gains, postures, loop, joint_names, bound, source, g_m,
+                                         "is unstable"),
+                          value=round(bound.factor, 3), valid=f"g* ≥ {g_m:g}")
+    if bound.factor < g_m * 0.99:      # 1 %: the bisection's tolerance (sized gains pass)
+        log.warning("%s", _bound_message(gains, postures, loop, joint_names, bound, source, g_m,
+                                         f"keeps less than the gain margin {g_m:g}"))
+    return bound
+
+
+def required_sample_rate(gains, postures: ArmPostures, loop: SampledLoop,
+                         margin: float) -> float:
+    """The lowest sample rate, Hz, at which these gains keep the gain margin `margin` (the
+    delay stays `loop.delay_samples` samples; found to 1 %); 1e7 Hz when none below that
+    does. With `margin` 1 it is the rate at which the arm's sampled loop loses stability."""
+    def factor(rate: float) -> float:
+        at = SampledLoop(1.0 / rate, loop.delay_samples, loop.actuator_time_constant)
+        return arm_stability_bound(gains, postures, at).factor
+
+    lo = hi = 1.0 / loop.period
+    if factor(hi) < margin:
+        while factor(hi) < margin:
+            lo, hi = hi, hi * 2.0
+            if hi > 1e7:
+                return 1e7
+    else:
+        while factor(lo) >= margin:
+            lo, hi = lo / 2.0, lo
+            if lo < 1e-3:
+                return float(hi)
+    while hi / lo > 1.01:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (lo, mid) if factor(mid) >= margin else (mid, hi)
+    return float(hi)
+
+
+def _bound_message(gains, postures, loop, names, bound, source, g_m, verdict) -> str:
+    rate = 1.0 / loop.period
+    where = f"{rate:g} Hz" + (f" with {loop.delay_samples} samples of delay"
+                              if loop.delay_samples else "")
+    k = int(np.argmin(np.abs(postures.times - bound.time)))
+    m_eff = 1.0 / np.diag(postures.inverse_inertia[k])
+    shares = np.argsort(bound.participation)[::-1]
+    shares = [int(i) for i in shares if bound.participation[i] >= 0.1][:4]
+    joints = ", ".join(f"{names[i]} ({100 * bound.participation[i]:.0f} %, K_ϑ = "
+                       f"{float(gains.k_damping[i]):.3g}, K_σ = {float(gains.k_stiffness[i]):.3g}"
+                       f" N·m, effective inertia {m_eff[i]:.3g} kg·m²)" for i in shares)
+    safe = _scaled(gains, scale_to_margin(gains, postures, loop, g_m))
+    need = required_sample_rate(gains, postures, loop, g_m)
+
+    def vec(v) -> str:
+        return ",".join(f"{x:.4g}" for x in v)
+    return (f"{source}: the sampled loop at {where} {verdict} (docs/theory.md §8): it is stable "
+            f"up to {bound.factor:.3g}× these K_ϑ, K_σ, and its fastest mode, at the posture "
+            f"of t = {bound.time:.2f} s, moves joints {joints}. Change one of: lower the gains "
+            f"to keep the margin {g_m:g} (--gain k_damping={vec(safe.k_damping)} --gain "
+            f"k_stiffness={vec(safe.k_stiffness)}; or gains.<name> in an experiment or preset "
+            f"file), sample faster (--sample-rate {need:.0f} or more, [sensor] "
+            f"sample_rate_hz), or re-tune at this rate (oft tune … --sample-rate {rate:g})")

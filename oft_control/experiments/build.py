@@ -28,7 +28,7 @@ from .spec import (GAIN_SIZES, ExperimentSpec, RunConfig,
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base import Regressor
 from ..model.robot import Robot
-from .run_spec import RunSpec, build_run
+from .run_spec import RunSpec, build_run, check_sampled_run
 from ..simulation import PinocchioPlant, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -127,6 +127,11 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
         controller = build_controller(ctrl.name, setup, _arrays(ctrl.gains), ctrl.gain_scale)
     except ConfigError as exc:
         raise (exc if str(exc).startswith(source) else exc.located(where)) from None
+    if ctrl.gains or ctrl.gain_scale:           # build_run checked the gains it made
+        try:
+            check_sampled_run(built, controller, f"the gains of {ctrl.label or ctrl.name}")
+        except ConfigError as exc:
+            raise exc.located(where) from None
     if isinstance(controller, DiscreteStateController) and sensor.is_continuous:
         log.info("%s runs in continuous time: its finite difference becomes the dirty "
                  "derivative with time constant %g s", ctrl.name, period)

@@ -15,7 +15,9 @@ import numpy as np
 from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, build_controller,
                           controller_class, load_preset_file, preset_gains)
 from ..controllers.base import Controller
-from ..controllers.sizing import GainSizing, margin_sized_gains
+from ..controllers.gains import OFTGains
+from ..controllers.sizing import GainSizing, check_sampled_gains, margin_sized_gains
+from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base_parameters import BaseParameterRegressor
@@ -27,6 +29,7 @@ from ..model.catalog import load_robot
 from ..simulation import SensorModel
 from ..model.plant_spec import PlantSpec
 from ..simulation import PinocchioPlant, SimulationOptions
+from ..model.engines import engine_named
 from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
 from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
@@ -139,6 +142,9 @@ class BuiltRun:
     peak_required_torque: np.ndarray
     setup: ControllerSetup
     plant: PinocchioPlant
+    postures: ArmPostures | None = None
+    """The plant's postures along the trajectory when the sensor is sampled (the sampled
+    loop's bound, `sizing.check_sampled_gains`), else None."""
 
 
 def build_run(spec: RunSpec) -> BuiltRun:
@@ -146,10 +152,19 @@ def build_run(spec: RunSpec) -> BuiltRun:
 
     The two-link arm uses the closed-form 5-parameter regressor and the presets of
     docs/theory.md §5; any other arm the base-parameter regressor, the ``home`` trajectory
-    and margin-sized gains. The returned `BuiltRun.spec` has the trajectory name resolved.
+    and margin-sized gains. With a sampled sensor the OFT gains are sized within, and checked
+    against, the sampled loop's stability bound (`sizing.check_sampled_gains`) on the plant's
+    smallest effective inertia along the trajectory. The returned `BuiltRun.spec` has the
+    trajectory name resolved.
     """
     controller_class(spec.controller)                  # an unknown name fails first
     _check_values(spec)
+    engine = engine_named(spec.plant.engine)
+    if not engine.smooths_coulomb and "smoothing" in spec.plant.friction_coefficients:
+        log.warning("the %s plant's Coulomb friction has no smoothing: the Coulomb smoothing "
+                    "ε = %s rad/s given for the plant (--coulomb-smoothing, [plant] "
+                    "coulomb_smoothing) is not used; leave it out, or use another --plant",
+                    engine.name, spec.plant.friction_coefficients["smoothing"])
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home,
                        package_dirs=tuple(spec.package_dirs), lock_joints=spec.lock_joints)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
@@ -163,7 +178,10 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if hasattr(trajectory, "fit_summary"):
         log.info("trajectory %s: %s", name, trajectory.fit_summary)
     peak = check_feasibility(robot, trajectory, spec.duration)
-    regressor, gains, theta = _model(spec, robot, trajectory, peak)
+    loop = SampledLoop.of(spec.sensor, plant.actuator_time_constant)
+    postures = (None if loop is None
+                else ArmPostures.along(plant.robot, trajectory, spec.duration))
+    regressor, gains, theta = _model(spec, robot, trajectory, peak, loop, postures)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
               else options.effective_dt)
     theta0 = (load_theta0_file(spec.theta0_file, regressor, robot) if spec.theta0_file
@@ -173,8 +191,46 @@ def build_run(spec: RunSpec) -> BuiltRun:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
     warn_broken_conditions(getattr(controller, "gains", None), spec)
-    return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
-                    options, peak, setup, plant)
+    built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
+                     options, peak, setup, plant, postures)
+    check_sampled_run(built, controller, _gain_source(spec, robot))
+    return built
+
+
+def sampled_stability_factor(built: BuiltRun, gains) -> float:
+    """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
+    run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
+    `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
+    refuse candidates before simulating them."""
+    if built.postures is None:
+        return float("inf")
+    from ..controllers.stability import arm_stability_bound
+
+    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    n, p = built.robot.nv, built.setup.regressor.num_parameters
+    return arm_stability_bound(gains.validated(n, p), built.postures, loop).factor
+
+
+def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> None:
+    """Check the OFT gains of `controller` against the sampled loop's bound of `built`
+    (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing
+    in continuous time or for a law without OFT gains. `source` names the gains' origin."""
+    if built.postures is None or not isinstance(controller.gains, OFTGains):
+        return
+    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    check_sampled_gains(controller.gains, built.postures, loop, built.robot.joint_names,
+                        source=source)
+
+
+def _gain_source(spec: RunSpec, robot: Robot) -> str:
+    """Where a run's OFT gains come from, for messages."""
+    if spec.gains:
+        return f"the gains given ({', '.join(sorted(spec.gains))}: --gain or gains.<name>)"
+    if spec.preset_file is not None:
+        return f"the gains of preset file {spec.preset_file}"
+    if _is_two_link(robot):
+        return f"the gains of preset {spec.preset!r}"
+    return "the margin-sized gains"
 
 
 def _check_values(spec: RunSpec) -> None:
@@ -284,9 +340,11 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> np.ndarra
     return theta
 
 
-def _model(spec: RunSpec, robot: Robot, trajectory, peak):
+def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | None = None,
+           postures: ArmPostures | None = None):
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
-    base parameters and margin-sized gains on any other; a preset file replaces the gains."""
+    base parameters and margin-sized gains on any other (within the sampled-data bound along
+    the plant's `postures` when `loop` is sampled); a preset file replaces the gains."""
     if _is_two_link(robot):
         regressor: Regressor = controller_regressor(robot)
         gains = None
@@ -307,7 +365,8 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
         gains = preset_file_gains(spec, robot, regressor)
     elif gains is None:
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
-        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing())
+        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
+                                   loop=loop, postures=postures)
     return regressor, gains, theta
 
 

@@ -43,6 +43,8 @@ class Engine:
         factory: ``"module:function"`` building a stepping plant (stepping engines only).
         friction_terms: the friction terms it can represent (None: every term).
         actuator_lag: whether it can represent a first-order actuator lag.
+        smooths_coulomb: whether its Coulomb friction uses the smoothing ε of tanh(q̇/ε)
+            (MuJoCo's frictionloss is a constraint without one).
     """
 
     name: str
@@ -51,6 +53,7 @@ class Engine:
     factory: str | None = None
     friction_terms: tuple[str, ...] | None = None
     actuator_lag: bool = False
+    smooths_coulomb: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in ("integrated", "stepping"):
@@ -97,7 +100,7 @@ ENGINES: dict[str, Engine] = {e.name: e for e in (
            kind="integrated", actuator_lag=True),
     Engine(MUJOCO, "MuJoCo stepping itself, the controller sampled at its step (needs "
                      "--sample-rate)", factory="oft_control.simulation.mujoco_plant:build_plant",
-           friction_terms=("viscous", "coulomb")),
+           friction_terms=("viscous", "coulomb"), smooths_coulomb=False),
 )}
 """The registered engines by name (`register_engine` adds one)."""
 
