@@ -59,6 +59,13 @@ class Regressor(ABC):
         _LAST_ALONG[self] = (key, t.copy(), (y, y_dot))
         return y, y_dot
 
+    def along_trajectory_at(self, trajectory, index: int, spacing: float):
+        """(Y_d, Ẏ_d) at the one time t = index · spacing (s), shapes (n, p): the row that
+        `along_trajectory` gives at t on the uniform grid i · spacing (the simulator's grid of
+        steps and half-steps), computed alone. Pointwise regressors ignore `spacing`."""
+        y, y_dot = self._along_trajectory(trajectory, np.array([index * spacing]))
+        return y[0], y_dot[0]
+
     def forget_trajectory(self) -> None:
         """Drop the kept result of `along_trajectory` (a benchmark times the cold precompute)."""
         _LAST_ALONG.pop(self, None)
