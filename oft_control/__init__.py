@@ -37,6 +37,7 @@ _EXPORTS = {
     "RunSpec": "experiments.run_spec", "build_run": "experiments.run_spec",
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",
     "parse_experiment": "experiments.spec", "run_experiment": "experiments.runner",
+    "OnlineController": "experiments.online", "OnlineRecorder": "experiments.online_record",
     # diagnostics
     "CheckReport": "diagnostics", "check_robot": "diagnostics",
     # errors

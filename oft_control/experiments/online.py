@@ -43,6 +43,8 @@ log = logging.getLogger(__name__)
 
 REFERENCE_MODES = ("online", "precomputed")
 MISSED_POLICIES = ("refuse", "hold")
+REFUSED, SATURATED, DIVERGED = 1, 2, 4
+"""Flags of `kernels._sample_step`: reading refused, τ saturated, state not finite."""
 
 
 class TickError(OftError):
@@ -77,8 +79,7 @@ class OnlineSnapshot:
     next_sample: int | None
     start: int | None
     out: np.ndarray
-    tau_applied: np.ndarray
-    status: TickStatus | None
+    flags: tuple[int, int]
     noise: object
 
 
@@ -142,7 +143,6 @@ class OnlineController:
         self.missed_policy, self.reference_mode = missed, reference
         lo, hi = (np.full(self.n, -np.inf), np.full(self.n, np.inf)) if position_limits is None \
             else (np.asarray(position_limits[0], float), np.asarray(position_limits[1], float))
-        self.reading_low, self.reading_high = lo - reading_margin, hi + reading_margin
         noisy = self.emulate_sensor and sensor.noise_std_rad > 0
         self._chunk = 1024 if noisy else 1
         self._noise = None
@@ -164,13 +164,15 @@ class OnlineController:
         self._scratch = rows                         # the row an online tick writes
         for j in range(self._table_rows):
             self._write_reference(j, j)
-        self._out = np.zeros(self.n + self.p)
-        self._tau = np.zeros(self.n)
+        self._out = np.zeros(2 * self.n + self.p + self.nz)   # τ_cmd, θ̂, sat(τ_cmd), z_j
+        self._tau = self._out[self.n + self.p:2 * self.n + self.p]
+        self._bounds = np.concatenate([lo - reading_margin, hi + reading_margin])
+        self._flags = self._missed = 0
         self._next: int | None = None
         self._start: int | None = None
-        self._diverged = self._saturated = False
-        self._status: TickStatus | None = None
         self._dummy = np.zeros(self.n)
+        self.built = None
+        """The `BuiltRun` of `from_spec` (robot, spec: what a recorder writes), else None."""
 
     @classmethod
     def from_spec(cls, spec, **kwargs) -> "OnlineController":
@@ -179,8 +181,10 @@ class OnlineController:
         arguments go to the constructor."""
         from .run_spec import build_run
         built = build_run(spec)
-        return cls(built.controller, built.options, built.robot.effort_limit,
-                   built.robot.position_limits, **kwargs)
+        online = cls(built.controller, built.options, built.robot.effort_limit,
+                     built.robot.position_limits, **kwargs)
+        online.built = built
+        return online
 
     # --- the reference -------------------------------------------------------------------
     def _write_reference(self, j: int, row: int) -> None:
@@ -231,9 +235,8 @@ class OnlineController:
                                r[n:n + np_].reshape(self.n, self.p))
         self._z[:] = np.asarray(self.controller.initial_state(ref0, reading), float)
         self._qm[:] = reading
-        self._tau[:] = 0.0
         self._out[:] = 0.0
-        self._next, self._start, self._status = j0, j0, None
+        self._next, self._start, self._flags, self._missed = j0, j0, 0, 0
 
     def step(self, t: float, q_measured) -> np.ndarray:
         """sat(τ_j), N·m, for the reading q_measured (rad) at the next sample instant t (s);
@@ -241,19 +244,19 @@ class OnlineController:
         readings; the returned array is the controller's (copy it to keep it)."""
         if self._next is None:
             raise UsageError("step() before reset(t0, q0)")
-        if self._status is not None and self._status.diverged:
+        if self._flags & DIVERGED:
             raise TickError("the controller state is no longer finite; reset() it")
         j = self._tick_index(t)
         missed = j - self._next
         if missed:
-            self._run_missed(missed)
+            for k in range(self._next, j):
+                self._advance(k, 0, self._dummy)
         q = np.asarray(q_measured, dtype=float)
         if q.shape != (self.n,):
             raise ConfigError(f"q_measured has shape {q.shape}; expected ({self.n},)",
                               value=q.shape, valid=(self.n,))
-        ok = self._reading_ok(q)
-        self._advance(j, (2 if self.emulate_sensor else 1) if ok else 0, q)
-        self._status = TickStatus(j, ok, self._saturated, missed, self._diverged)
+        self._advance(j, 2 if self.emulate_sensor else 1, q)
+        self._missed = missed
         return self._tau
 
     def _advance(self, j: int, read: int, q) -> None:
@@ -262,21 +265,9 @@ class OnlineController:
         if self._noise is not None and jj % self._chunk == 0:
             self._noise.refill()                     # in sample order, as the simulator
             self._noise_view[:] = self._noise.values[:, 0]
-        gi = self._row(j)
-        finite = self._step(self._ci, self._f, read, jj, gi, q, self._out)
-        tc = self._out[:self.n]
-        self._diverged = not (finite and np.isfinite(tc).all())
-        if self._diverged:
-            self._tau[:] = 0.0
-            self._saturated = False
-        else:
-            np.clip(tc, -self.limit, self.limit, out=self._tau)
-            self._saturated = bool((np.abs(tc) > self.limit).any())
+        self._flags = self._step(self._ci, self._f, read, jj, self._row(j), q, self._bounds,
+                                 self._out)
         self._next = j + 1
-
-    def _run_missed(self, missed: int) -> None:
-        for j in range(self._next, self._next + missed):
-            self._advance(j, 0, self._dummy)
 
     def _tick_index(self, t: float) -> int:
         """The sample index of tick t: the next one, or (``missed="hold"``) a later one."""
@@ -310,14 +301,18 @@ class OnlineController:
         return q
 
     def _reading_ok(self, q: np.ndarray) -> bool:
-        return bool(np.isfinite(q).all() and (q >= self.reading_low).all()
-                    and (q <= self.reading_high).all())
+        n = self.n
+        return bool(np.all((q >= self._bounds[:n]) & (q <= self._bounds[n:])))
 
     # --- read-only views -----------------------------------------------------------------
     @property
     def status(self) -> TickStatus | None:
         """What the last tick did (None before the first)."""
-        return self._status
+        if self._next is None or self._next == self._start:
+            return None
+        f = self._flags
+        return TickStatus(self._next - 1, not f & REFUSED, bool(f & SATURATED), self._missed,
+                          bool(f & DIVERGED))
 
     @property
     def next_time(self) -> float | None:
@@ -337,12 +332,17 @@ class OnlineController:
     @property
     def theta_hat(self) -> np.ndarray:
         """θ̂_j of the last tick (the fixed model's θ for ``oft_fixed_model``; read-only)."""
-        return _readonly(self._out[self.n:])
+        return _readonly(self._out[self.n:self.n + self.p])
 
     @property
     def state(self) -> np.ndarray:
         """The controller state z = (x_c, z_θ) at the next tick (read-only view)."""
         return _readonly(self._z)
+
+    @property
+    def tick_state(self) -> np.ndarray:
+        """z_j, the state the last tick computed τ_j from (the simulator logs this one)."""
+        return _readonly(self._out[2 * self.n + self.p:])
 
     @property
     def filter_state(self) -> np.ndarray:
@@ -358,15 +358,16 @@ class OnlineController:
     def snapshot(self) -> OnlineSnapshot:
         """A copy of the whole tick state (z, held reading, delay line, clock, noise)."""
         return OnlineSnapshot(self._work.copy(), self._next, self._start, self._out.copy(),
-                              self._tau.copy(), self._status, copy.deepcopy(self._noise))
+                              (self._flags, self._missed), copy.deepcopy(self._noise))
 
     def restore(self, snap: OnlineSnapshot) -> None:
         """Go back to `snap` (taken from this controller); the next ticks repeat bit for bit."""
         if not isinstance(snap, OnlineSnapshot) or snap.work.shape != self._work.shape:
             raise UsageError(f"restore() needs a snapshot of this controller, got {snap!r:.60}")
         self._work[:] = snap.work
-        self._next, self._start, self._status = snap.next_sample, snap.start, snap.status
-        self._out[:], self._tau[:] = snap.out, snap.tau_applied
+        self._next, self._start = snap.next_sample, snap.start
+        self._flags, self._missed = snap.flags
+        self._out[:] = snap.out
         self._noise = copy.deepcopy(snap.noise)
         if self._noise is not None:
             self._noise_view[:] = self._noise.values[:, 0]

@@ -450,20 +450,30 @@ if _HAVE_NUMBA:
         return 1
 
     @njit(cache=True)
-    def _sample_step(ci, f, read, jj, gi, q_in, out) -> bool:
+    def _sample_step(ci, f, read, jj, gi, q_in, bounds, out) -> int:
         """One sample period of a lone controller (no plant; the online controller of
         `experiments.online`): the reading, τ_j and θ̂_j by `_control` at reference row gi,
         then z over the m RK4 substeps with reading and reference held — what `_step_start`,
         `_next_stage` and `_finish_z` do to z in the sampled-data loop, in the same order.
 
         read = 2: q_in is the plant's q, read through the sensor model (`_read_sensor`, sample
-        jj); 1: q_in is the reading itself; 0: the previous reading is held. out[:n] = τ_j
-        (unsaturated, N·m), out[n:n+p] = θ̂_j. Returns False when z is no longer finite."""
+        jj); 1: q_in is the reading itself; 0: the previous reading is held. A q_in that is not
+        finite or outside [bounds[:n], bounds[n:]] is refused (held instead). out[:n] = τ_j
+        (unsaturated, N·m), out[n:n+p] = θ̂_j, out[n+p:2n+p] = sat(τ_j) (zeros when z or τ is
+        not finite), out[2n+p:] = z_j. Returns flags: 1 reading refused, 2 saturated, 4 not
+        finite."""
         n, p, nz, m = ci[N], ci[P], ci[NZ], ci[M]
         w, par, h = ci[O_W], ci[O_PAR], f[S_H]
+        lim = par + 4 * n + 2 * p + 2
         oz, ozs, ozd = w + _wo(ci, W_Z), w + _wo(ci, W_ZS), w + _wo(ci, W_ZD)
         otc, oqm, otx = w + _wo(ci, W_TC), w + _wo(ci, W_QM), w + _wo(ci, W_TX)
         oe, otf, ote, oth = w + _wo(ci, W_E), w + _wo(ci, W_TF), w + _wo(ci, W_TE), w + _wo(ci, W_TH)
+        flags = 0
+        if read:
+            for j in range(n):
+                if not (bounds[j] <= q_in[j] <= bounds[n + j]):    # NaN fails too
+                    flags = 1
+                    read = 0
         if read == 2:
             oq = w + _wo(ci, W_Q)
             for j in range(n):
@@ -473,6 +483,8 @@ if _HAVE_NUMBA:
             for j in range(n):
                 f[oqm + j] = q_in[j]
         ok = True
+        for j in range(nz):
+            out[2 * n + p + j] = f[oz + j]
         for k in range(m):
             for j in range(nz):
                 f[ozs + j] = f[oz + j]
@@ -491,7 +503,19 @@ if _HAVE_NUMBA:
                 _control(ci, f, par, gi, oqm, ozs, otx, ozd + s * nz, oe, otf, ote, oth, False)
             if not _finish_z(ci, f, w):
                 ok = False
-        return ok
+        for j in range(n):
+            if not np.isfinite(out[j]):
+                ok = False
+        for j in range(n):
+            t = out[j]
+            if not ok:
+                t = 0.0
+            elif abs(t) > f[lim + j]:
+                flags |= 2
+            out[n + p + j] = min(max(t, -f[lim + j]), f[lim + j])
+        if not ok:
+            flags |= 4
+        return flags
 
 
 def sample_buffer(controller, limit, per_sample: int, h: float, qstep: float, delay: int,
