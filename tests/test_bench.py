@@ -10,14 +10,17 @@ from oft_control import load_robot
 
 
 def test_bench_prints_the_table(capsys):
-    """A tiny bench (two_link, 0.2 s, batch of 4 × 0.1 s in one process) prints the Markdown
-    table with a row for two_link, the batched line and the plant row (friction, MuJoCo)."""
+    """A tiny bench (two_link, 0.2 s, batch of 4 × 0.1 s in one process, 300 online ticks)
+    prints the Markdown table with a row for two_link, the batched line, the plant row
+    (friction, MuJoCo) and the three OnlineController.step latency rows."""
     code = main(["bench", "--robots", "two_link", "--duration", "0.2", "--reps", "1",
-                 "--batch-size", "4", "--batch-duration", "0.1", "--workers", "1", "--no-ivp"])
+                 "--batch-size", "4", "--batch-duration", "0.1", "--workers", "1", "--no-ivp",
+                 "--online-ticks", "300"])
     out = capsys.readouterr().out
     assert code == 0
     assert "| two_link | 2 | 5 |" in out and "batched: 4 two_link runs" in out
-    assert "plants (compiled loop" in out and out.count("| two_link |") == 2
+    assert "plants (compiled loop" in out and out.count("| two_link |") == 5
+    assert "| two_link | 2 | 5 | precomputed | 300 |" in out
 
 
 def test_bench_rejects_an_unknown_robot(capsys):

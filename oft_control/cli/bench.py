@@ -6,7 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-from .args import positive_float
+from .args import non_negative_int, positive_float
 
 
 def add_parser(sub) -> None:
@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
                    help="arm of the batch (default two_link; ur5 for the tuning-scale figure)")
     p.add_argument("--no-plants", action="store_true",
                    help="skip the plant rows (friction cost, MuJoCo real-time factor)")
+    p.add_argument("--online-ticks", type=non_negative_int, default=100_000, metavar="N",
+                   help="ticks per OnlineController.step latency row (default 100000; 0 "
+                        "skips the online rows)")
     p.add_argument("--quick", action="store_true",
                    help="small settings: 1 rep, batch of 100 × 5 s, solve_ivp over 5 s")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
@@ -64,6 +67,7 @@ def cmd_bench(args) -> int:
                         batch_duration=bdur, threads=args.threads, workers=args.workers,
                         ivp=not args.no_ivp, ivp_duration=5.0 if args.quick else None,
                         plants=not args.no_plants, batch_robot=args.batch_robot,
+                        online_ticks=args.online_ticks,
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(figures["report"])
     if args.json:

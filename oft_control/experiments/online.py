@@ -162,6 +162,7 @@ class OnlineController:
         self._qm = self._work[wofs[kernels.W_QM]:wofs[kernels.W_QM] + self.n]
         self._table_rows = rows if reference == "precomputed" else 0
         self._scratch = rows                         # the row an online tick writes
+        self._prepared: int | None = None            # the sample whose row is in it
         for j in range(self._table_rows):
             self._write_reference(j, j)
         self._out = np.zeros(2 * self.n + self.p + self.nz)   # τ_cmd, θ̂, sat(τ_cmd), z_j
@@ -201,11 +202,22 @@ class OnlineController:
     def _row(self, j: int) -> int:
         if j < self._table_rows:
             return j
-        if self._table_rows and j == self._table_rows:
-            log.info("sample %d is past the precomputed reference (%d samples): evaluating "
-                     "online from here", j, self._table_rows)
-        self._write_reference(j, self._scratch)
+        if self._prepared != j:
+            if self._table_rows and j == self._table_rows:
+                log.info("sample %d is past the precomputed reference (%d samples): "
+                         "evaluating online from here", j, self._table_rows)
+            self._write_reference(j, self._scratch)
+        self._prepared = None
         return self._scratch
+
+    def prepare(self) -> None:
+        """Evaluate the reference of the next tick now (``reference="online"``): call it after
+        sending τ, and the next `step` only runs the law (its latency from reading to τ
+        drops to that of a precomputed reference). Optional; the same numbers either way."""
+        if self._next is not None and self._next >= self._table_rows \
+                and self._prepared != self._next:
+            self._write_reference(self._next, self._scratch)
+            self._prepared = self._next
 
     # --- ticks ---------------------------------------------------------------------------
     def reset(self, t0: float, q0) -> None:
@@ -218,6 +230,7 @@ class OnlineController:
             raise ConfigError(f"q0 = {format_vector(q0, 'rad')} is not a usable reading (not "
                               f"finite or outside the joint limits)", value=q0.tolist())
         self._work[:] = 0.0
+        self._prepared = None
         if self.emulate_sensor and self.sensor.noise_std_rad > 0:
             from ..simulation.sensor import MeasurementNoise
             self._noise = MeasurementNoise(self.sensor, self.n, block=self._chunk)
@@ -365,6 +378,7 @@ class OnlineController:
         if not isinstance(snap, OnlineSnapshot) or snap.work.shape != self._work.shape:
             raise UsageError(f"restore() needs a snapshot of this controller, got {snap!r:.60}")
         self._work[:] = snap.work
+        self._prepared = None
         self._next, self._start = snap.next_sample, snap.start
         self._flags, self._missed = snap.flags
         self._out[:] = snap.out
