@@ -218,3 +218,21 @@ def test_the_recorder_round_trips_and_matches_the_simulator(tmp_path):
         assert np.abs(getattr(back, name) - getattr(sim, name)).max() <= 1e-12, name
     with pytest.raises(ConfigError, match="theta_true"):
         rec.result(theta_true=[1.0])
+
+
+def test_along_trajectory_at_is_the_row_of_the_simulators_grid(closed_form, two_link):
+    """`Regressor.along_trajectory_at(trajectory, i, h)` equals row i of `along_trajectory` on
+    the grid linspace(0, 200 h, 201) exactly (the same floats) for the closed-form and the
+    base-parameter regressor, and to 1e-15 relative for the friction-aware one (its columns
+    come from a one-point trajectory evaluation)."""
+    from oft_control import BaseParameterRegressor, FrictionAwareRegressor
+    from oft_control.trajectory import paper_trajectory
+    traj = paper_trajectory("T1")
+    base = BaseParameterRegressor(two_link)
+    grid = np.linspace(0.0, 0.1, 201)
+    for reg, tol in ((closed_form, 0.0), (base, 0.0), (FrictionAwareRegressor(base), 1e-15)):
+        y, y_dot = reg.along_trajectory(traj, grid)
+        for i in (0, 37, 200):
+            yi, ydi = reg.along_trajectory_at(traj, i, grid[1])
+            assert np.abs(yi - y[i]).max() <= tol * np.abs(y[i]).max()
+            assert np.abs(ydi - y_dot[i]).max() <= tol * np.abs(y_dot[i]).max()
