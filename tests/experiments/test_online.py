@@ -90,6 +90,17 @@ def test_noise_delay_and_substeps_follow_the_simulator():
     assert np.abs(q - sim.q[::m]).max() <= 1e-12
 
 
+@pytest.mark.parametrize("change", [{"adapt_friction": "viscous+coulomb"},
+                                    {"controller": "oft_fixed_model", "q0_offset": (0.01, 0.02)}])
+def test_friction_columns_and_the_fixed_model_follow_the_simulator(change):
+    """The adaptive law with friction columns (`FrictionAwareRegressor.along_trajectory_at`) and
+    the fixed-model OFT (the kernel's non-adaptive branch): max |q_loop − q_sim| ≤ 1e-12 rad."""
+    spec = RunSpec(duration=0.5, sensor=ENCODER, **change)
+    sim = simulate_built(build_run(spec))
+    q, _, m = user_loop(spec, OnlineController.from_spec(spec, emulate_sensor=True))
+    assert np.abs(q - sim.q[::m]).max() <= 1e-12
+
+
 @pytest.fixture
 def online():
     spec = RunSpec(duration=1.0, sensor=ENCODER)
