@@ -408,17 +408,19 @@ def _online_ticks(c, readings: np.ndarray, ticks: int, prepare: bool):
 
 
 def _law_cost_us(c, q: np.ndarray, calls: int = 20000) -> float:
-    """µs of the compiled per-sample law alone (`kernels._sample_step`, one call)."""
+    """Median µs of the compiled per-sample law alone (`kernels._sample_step`, one call)."""
     snap = c.snapshot()
     c.reset(0.0, q)
     c.step(0.0, q)
-    fn, ci, f, bounds, out = c._step, c._ci, c._f, c._bounds, c._out
-    start = time.perf_counter()
+    fn, ci, f, ob, oo = c._step, c._ci, c._f, c._ob, c._oo
+    clock = time.perf_counter_ns
+    times = np.empty(calls)
     for j in range(calls):
-        fn(ci, f, 1, j, 0, q, bounds, out)
-    cost = (time.perf_counter() - start) / calls * 1e6
+        a = clock()
+        fn(ci, f, 1, j, 0, q, ob, oo)
+        times[j] = clock() - a
     c.restore(snap)
-    return cost
+    return float(np.median(times)) / 1e3
 
 
 def format_online(rows: list[dict]) -> str:

@@ -165,9 +165,11 @@ class OnlineController:
         self._prepared: int | None = None            # the sample whose row is in it
         for j in range(self._table_rows):
             self._write_reference(j, j)
-        self._out = np.zeros(2 * self.n + self.p + self.nz)   # τ_cmd, θ̂, sat(τ_cmd), z_j
+        self._out = view["out"]                      # τ_cmd, θ̂, sat(τ_cmd), z_j
         self._tau = self._out[self.n + self.p:2 * self.n + self.p]
-        self._bounds = np.concatenate([lo - reading_margin, hi + reading_margin])
+        self._bounds = view["bounds"]
+        self._bounds[:] = np.concatenate([lo - reading_margin, hi + reading_margin])
+        self._ob, self._oo = view["o_bounds"], view["o_out"]
         self._flags = self._missed = 0
         self._next: int | None = None
         self._start: int | None = None
@@ -191,10 +193,10 @@ class OnlineController:
     def _write_reference(self, j: int, row: int) -> None:
         """q_d, Y_d (and Ẏ_d) of sample j into reference row `row` (the kernel's layout)."""
         index = 2 * self.per_sample * j
-        y, y_dot = self.regressor.along_trajectory_at(self.trajectory, index, self.spacing)
+        s, y, y_dot = self.regressor.along_trajectory_at(self.trajectory, index, self.spacing)
         n, np_ = self.n, self.n * self.p
         r = self._ref[row]
-        r[:n] = self.trajectory.evaluate(index * self.spacing).q
+        r[:n] = s.q
         r[n:n + np_] = y.ravel()
         if r.size > n + np_:
             r[n + np_:] = y_dot.ravel()
@@ -278,8 +280,8 @@ class OnlineController:
         if self._noise is not None and jj % self._chunk == 0:
             self._noise.refill()                     # in sample order, as the simulator
             self._noise_view[:] = self._noise.values[:, 0]
-        self._flags = self._step(self._ci, self._f, read, jj, self._row(j), q, self._bounds,
-                                 self._out)
+        self._flags = self._step(self._ci, self._f, read, jj, self._row(j), q, self._ob,
+                                 self._oo)
         self._next = j + 1
 
     def _tick_index(self, t: float) -> int:

@@ -60,11 +60,19 @@ class Regressor(ABC):
         return y, y_dot
 
     def along_trajectory_at(self, trajectory, index: int, spacing: float):
-        """(Y_d, Ẏ_d) at the one time t = index · spacing (s), shapes (n, p): the row that
-        `along_trajectory` gives at t on the uniform grid i · spacing (the simulator's grid of
-        steps and half-steps), computed alone. Pointwise regressors ignore `spacing`."""
-        y, y_dot = self._along_trajectory(trajectory, np.array([index * spacing]))
-        return y[0], y_dot[0]
+        """(sample, Y_d, Ẏ_d) at the one time t = index · spacing (s): the trajectory sample
+        (q_d … q⃛_d) and the (n, p) rows that `along_trajectory` gives at t on the uniform grid
+        i · spacing (the simulator's grid of steps and half-steps), computed alone. Pointwise
+        regressors ignore `spacing`."""
+        from ..trajectory import TrajectorySample
+        t = np.array([index * spacing])
+        s = trajectory.evaluate(t)
+        if type(self)._along_trajectory is Regressor._along_trajectory:   # one evaluation
+            y = self.matrix(s.q, s.qd, s.qdd)
+            y_dot = self.time_derivative(s.q, s.qd, s.qdd, s.qddd)
+        else:
+            y, y_dot = self._along_trajectory(trajectory, t)
+        return TrajectorySample(s.q[0], s.qd[0], s.qdd[0], s.qddd[0]), y[0], y_dot[0]
 
     def forget_trajectory(self) -> None:
         """Drop the kept result of `along_trajectory` (a benchmark times the cold precompute)."""

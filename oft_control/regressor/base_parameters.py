@@ -149,13 +149,15 @@ class BaseParameterRegressor(Regressor):
         return y[2:-2], y_dot
 
     def along_trajectory_at(self, trajectory, index: int, spacing: float):
-        """(Y_d, Ẏ_d) at t = index · spacing: Y at the five grid points around t and the
-        4th-order central difference of `_along_trajectory` (the same points, the same sums)."""
+        """(sample, Y_d, Ẏ_d) at t = index · spacing: Y at the five grid points around t and
+        the 4th-order central difference of `_along_trajectory` (the same points, the same
+        sums)."""
+        from ..trajectory import TrajectorySample
         wide = spacing * (index + np.arange(-2, 3))
         s = trajectory.evaluate(wide)
         y = self.matrix(s.q, s.qd, s.qdd)
         y_dot = (y[:1] - 8 * y[1:2] + 8 * y[3:4] - y[4:]) / (12 * spacing)
-        return y[2], y_dot[0]
+        return TrajectorySample(s.q[2], s.qd[2], s.qdd[2], s.qddd[2]), y[2], y_dot[0]
 
     def time_derivative(self, q, v, a, jerk, step: float = 1e-5) -> np.ndarray:
         """dY/dt: exact in jerk (affine in a) and in a (quadratic in v), central difference in q."""

@@ -117,10 +117,10 @@ class FrictionAwareRegressor(Regressor):
                                axis=-1))
 
     def along_trajectory_at(self, trajectory, index: int, spacing: float):
-        """(Y_d, Ẏ_d) at t = index · spacing: the base regressor's, with the exact columns."""
-        y, y_dot = self.base.along_trajectory_at(trajectory, index, spacing)
-        s = trajectory.evaluate(index * spacing)
-        return (np.concatenate([y, self.friction_columns(s.qd, s.qdd)], axis=-1),
+        """(sample, Y_d, Ẏ_d) at t = index · spacing: the base regressor's, with the exact
+        columns appended."""
+        s, y, y_dot = self.base.along_trajectory_at(trajectory, index, spacing)
+        return (s, np.concatenate([y, self.friction_columns(s.qd, s.qdd)], axis=-1),
                 np.concatenate([y_dot, self.friction_column_rates(s.qd, s.qdd, s.qddd)],
                                axis=-1))
 

@@ -450,7 +450,7 @@ if _HAVE_NUMBA:
         return 1
 
     @njit(cache=True)
-    def _sample_step(ci, f, read, jj, gi, q_in, bounds, out) -> int:
+    def _sample_step(ci, f, read, jj, gi, q_in, ob, oo) -> int:
         """One sample period of a lone controller (no plant; the online controller of
         `experiments.online`): the reading, τ_j and θ̂_j by `_control` at reference row gi,
         then z over the m RK4 substeps with reading and reference held — what `_step_start`,
@@ -458,10 +458,9 @@ if _HAVE_NUMBA:
 
         read = 2: q_in is the plant's q, read through the sensor model (`_read_sensor`, sample
         jj); 1: q_in is the reading itself; 0: the previous reading is held. A q_in that is not
-        finite or outside [bounds[:n], bounds[n:]] is refused (held instead). out[:n] = τ_j
-        (unsaturated, N·m), out[n:n+p] = θ̂_j, out[n+p:2n+p] = sat(τ_j) (zeros when z or τ is
-        not finite), out[2n+p:] = z_j. Returns flags: 1 reading refused, 2 saturated, 4 not
-        finite."""
+        finite or outside [f[ob:ob+n], f[ob+n:ob+2n]] is refused (held instead). From f[oo]:
+        τ_j (n, unsaturated, N·m), θ̂_j (p), sat(τ_j) (n; zeros when z or τ is not finite),
+        z_j (nz). Returns flags: 1 reading refused, 2 saturated, 4 not finite."""
         n, p, nz, m = ci[N], ci[P], ci[NZ], ci[M]
         w, par, h = ci[O_W], ci[O_PAR], f[S_H]
         lim = par + 4 * n + 2 * p + 2
@@ -471,7 +470,7 @@ if _HAVE_NUMBA:
         flags = 0
         if read:
             for j in range(n):
-                if not (bounds[j] <= q_in[j] <= bounds[n + j]):    # NaN fails too
+                if not (f[ob + j] <= q_in[j] <= f[ob + n + j]):    # NaN fails too
                     flags = 1
                     read = 0
         if read == 2:
@@ -484,16 +483,16 @@ if _HAVE_NUMBA:
                 f[oqm + j] = q_in[j]
         ok = True
         for j in range(nz):
-            out[2 * n + p + j] = f[oz + j]
+            f[oo + 2 * n + p + j] = f[oz + j]
         for k in range(m):
             for j in range(nz):
                 f[ozs + j] = f[oz + j]
             if k == 0:
                 _control(ci, f, par, gi, oqm, ozs, otc, ozd, oe, otf, ote, oth, True)
                 for j in range(n):
-                    out[j] = f[otc + j]
+                    f[oo + j] = f[otc + j]
                 for l in range(p):
-                    out[n + l] = f[oth + l]
+                    f[oo + n + l] = f[oth + l]
             else:
                 _control(ci, f, par, gi, oqm, ozs, otx, ozd, oe, otf, ote, oth, False)
             for s in range(1, 4):
@@ -504,15 +503,15 @@ if _HAVE_NUMBA:
             if not _finish_z(ci, f, w):
                 ok = False
         for j in range(n):
-            if not np.isfinite(out[j]):
+            if not np.isfinite(f[oo + j]):
                 ok = False
         for j in range(n):
-            t = out[j]
+            t = f[oo + j]
             if not ok:
                 t = 0.0
             elif abs(t) > f[lim + j]:
                 flags |= 2
-            out[n + p + j] = min(max(t, -f[lim + j]), f[lim + j])
+            f[oo + n + p + j] = min(max(t, -f[lim + j]), f[lim + j])
         if not ok:
             flags |= 4
         return flags
@@ -521,15 +520,16 @@ if _HAVE_NUMBA:
 def sample_buffer(controller, limit, per_sample: int, h: float, qstep: float, delay: int,
                   rows: int, chunk: int = 1):
     """The int array `ci`, the float buffer `f` and views (``ref`` rows, ``work`` row,
-    ``noise`` block) of one controller stepped sample by sample (`_sample_step`): the
-    layout of `_buffer` with one member, `rows` held reference rows and no plant or log."""
+    ``noise`` block, reading ``bounds``, tick output ``out``, their offsets ``o_bounds`` and
+    ``o_out``) of one controller stepped sample by sample (`_sample_step`): the layout of
+    `_buffer` with one member, `rows` held reference rows and no plant or log."""
     reg = controller.regressor
     n, nz, p = reg.num_joints, controller.state_size, reg.num_parameters
     adaptive = bool(controller.kernel_parameters()["adaptive"])
     par = _member_parameters(controller, np.asarray(limit, float))
     wofs = work_offsets(n, nz, p, delay)
     ww, wr = int(wofs[-1]), n + (2 if adaptive else 1) * n * p
-    sizes = [len(SCALARS), rows * wr, par.size, ww, chunk * n]
+    sizes = [len(SCALARS), rows * wr, par.size, ww, chunk * n, 2 * n, 2 * n + p + nz]
     offs = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     f = np.zeros(int(offs[-1]))
     f[0:len(SCALARS)] = [h, np.inf, qstep, SETTLE_TOLERANCE_RAD]
@@ -542,8 +542,9 @@ def sample_buffer(controller, limit, per_sample: int, h: float, qstep: float, de
                                                     ww, offs[4]]
     ci[HOLD_REF] = 1
     views = {"ref": f[offs[1]:offs[2]].reshape(rows, wr), "work": f[offs[3]:offs[4]],
-             "noise": f[offs[4]:offs[5]].reshape(chunk, n), "work_offsets": wofs,
-             "adaptive": adaptive}
+             "noise": f[offs[4]:offs[5]].reshape(chunk, n), "bounds": f[offs[5]:offs[6]],
+             "out": f[offs[6]:offs[7]], "o_bounds": int(offs[5]), "o_out": int(offs[6]),
+             "work_offsets": wofs, "adaptive": adaptive}
     return ci, f, views
 
 

@@ -244,6 +244,7 @@ def test_along_trajectory_at_is_the_row_of_the_simulators_grid(closed_form, two_
     for reg, tol in ((closed_form, 0.0), (base, 0.0), (FrictionAwareRegressor(base), 1e-15)):
         y, y_dot = reg.along_trajectory(traj, grid)
         for i in (0, 37, 200):
-            yi, ydi = reg.along_trajectory_at(traj, i, grid[1])
+            s, yi, ydi = reg.along_trajectory_at(traj, i, grid[1])
+            assert np.array_equal(s.q, traj.evaluate(grid).q[i])
             assert np.abs(yi - y[i]).max() <= tol * np.abs(y[i]).max()
             assert np.abs(ydi - y_dot[i]).max() <= tol * np.abs(y_dot[i]).max()
