@@ -108,6 +108,7 @@ class OnlineController:
                  emulate_sensor: bool = False, clock_tolerance: float | None = None,
                  missed: str = "refuse", reading_margin: float = 0.1) -> None:
         from ..simulation import kernels
+        from ..simulation.options import MAX_RUN_BYTES
         if kernels.sample_step() is None:
             raise ConfigError("the online controller runs the compiled law: numba is not "
                               "installed (pip install numba)")
@@ -141,6 +142,9 @@ class OnlineController:
             raise ConfigError(f"clock_tolerance = {clock_tolerance!r} s must lie in (0, T_s/2) "
                               f"= (0, {self.sample_period / 2:g}) s", value=clock_tolerance)
         self.missed_policy, self.reference_mode = missed, reference
+        if not (np.isfinite(reading_margin) and reading_margin >= 0):
+            raise ConfigError(f"reading_margin = {reading_margin!r} rad must be a finite "
+                              f"number ≥ 0", value=reading_margin)
         lo, hi = (np.full(self.n, -np.inf), np.full(self.n, np.inf)) if position_limits is None \
             else (np.asarray(position_limits[0], float), np.asarray(position_limits[1], float))
         noisy = self.emulate_sensor and sensor.noise_std_rad > 0
@@ -152,6 +156,11 @@ class OnlineController:
             if not (np.isfinite(horizon) and horizon > 0):
                 raise ConfigError(f"horizon = {horizon!r} s must be a finite number > 0")
             rows = int(np.floor(horizon / self.sample_period + 1e-9)) + 1
+            need = rows * (self.n + 2 * self.n * self.p) * 8
+            if need > MAX_RUN_BYTES:
+                raise ConfigError(f"horizon = {horizon:g} s needs a reference table of "
+                                  f"≈ {need / 2 ** 30:.3g} GiB (limit {MAX_RUN_BYTES / 2 ** 30:g} "
+                                  f"GiB): shorten it or use reference='online'", value=horizon)
         qstep = (sensor.quantization_step or 0.0) if self.emulate_sensor else 0.0
         self._ci, self._f, view = kernels.sample_buffer(
             controller, self.limit, self.per_sample, h, qstep, self.delay, rows + 1, self._chunk)

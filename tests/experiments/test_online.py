@@ -178,14 +178,22 @@ def test_a_state_that_blows_up_gives_zero_torque_and_a_flag():
     assert np.isfinite(c.step(0.0, q0)).all()
 
 
-def test_controllers_and_sensors_it_cannot_run_are_refused():
-    """A PD baseline (no compiled law) and a continuous-time sensor give a ConfigError."""
+def test_controllers_sensors_and_settings_it_cannot_run_are_refused():
+    """A PD baseline (no compiled law), a continuous-time sensor and out-of-range settings
+    give a ConfigError naming the setting."""
     with pytest.raises(ConfigError, match="adaptive_oft"):
         OnlineController.from_spec(RunSpec(controller="pd_fd", sensor=ENCODER, duration=1.0))
     with pytest.raises(ConfigError, match="sample rate"):
         OnlineController.from_spec(RunSpec(duration=1.0))
-    with pytest.raises(ConfigError, match="reference"):
-        OnlineController.from_spec(RunSpec(duration=1.0, sensor=ENCODER), reference="grid")
+    spec = RunSpec(duration=1.0, sensor=ENCODER)
+    for kwargs, match in (({"reference": "grid"}, "reference = 'grid'"),
+                          ({"missed": "skip"}, "missed = 'skip'"),
+                          ({"clock_tolerance": 1e-3}, "clock_tolerance"),
+                          ({"reading_margin": -1.0}, "reading_margin"),
+                          ({"reference": "precomputed", "horizon": 1e9}, "GiB")):
+        with pytest.raises(ConfigError, match=match):
+            OnlineController(build_run(spec).controller, build_run(spec).options, [150, 15],
+                             **kwargs)
 
 
 def test_snapshot_and_restore_repeat_the_ticks_bit_for_bit():
