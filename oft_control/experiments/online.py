@@ -15,14 +15,15 @@ sampled-data simulator does at a sample instant:
 The reference of t_j is evaluated when the tick needs it (``reference="online"``: the
 trajectory, Y_d and Ẏ_d at that one time, as the simulator computes them on its grid) or read
 from a table computed at construction (``reference="precomputed"``, up to `horizon` s; later
-samples are evaluated online). Both give the same numbers.
+samples are evaluated online); `prepare()` after sending τ evaluates the next tick's online
+reference off the critical path. All give the same numbers.
 
 Ticks: after ``reset(t0, q0)`` (t0 a whole number of samples; q0 is the sample-0 reading that
 initialises z) the ticks are t0, t0 + T_s, …; `step` refuses a t more than `clock_tolerance`
-from the next instant. A tick that comes k ≥ 2 periods late is refused too, unless
-``missed="hold"``: the k − 1 missed samples then run with the previous reading held (z flows on,
+from the next instant. A tick at t_next + k·T_s (k ≥ 1 samples skipped) is refused too, unless
+``missed="hold"``: the k skipped samples then run with the previous reading held (z flows on,
 the reference advances, their τ is not sent — the actuator held the last one) and
-`TickStatus.missed` counts them. A reading that is not finite or lies outside the joint limits
+`TickStatus.missed` = k. A reading that is not finite or lies outside the joint limits
 by more than `reading_margin` is not used: the previous reading is held for that tick, the
 returned τ is the law's saturated τ on it, and `TickStatus.reading_ok` is False. τ is never NaN:
 if the state stops being finite the controller returns zeros, sets `TickStatus.diverged` and
