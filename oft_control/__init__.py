@@ -38,6 +38,7 @@ _EXPORTS = {
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",
     "parse_experiment": "experiments.spec", "run_experiment": "experiments.runner",
     "OnlineController": "experiments.online", "OnlineRecorder": "experiments.online_record",
+    "TickError": "experiments.online",
     # diagnostics
     "CheckReport": "diagnostics", "check_robot": "diagnostics",
     # errors
