@@ -14,6 +14,8 @@ _EXPORTS = {
     "Robot": "model.robot", "load_robot": "model.catalog", "available_robots": "model.catalog",
     "MultiSineTrajectory": "trajectory", "TrajectorySample": "trajectory",
     "home_trajectory": "trajectory", "paper_trajectory": "trajectory",
+    "SplineTrajectory": "trajectory_file", "load_trajectory_file": "trajectory_file",
+    "fit_spline": "trajectory_file",
     "JointFriction": "model.friction", "PlantSpec": "model.plant_spec",
     # regressor
     "Regressor": "regressor.base", "TwoLinkRegressor": "regressor.two_link",
@@ -33,6 +35,7 @@ _EXPORTS = {
     # results
     "SimResult": "results.sim_result", "compute_metrics": "results.metrics",
     "load_result": "results.storage", "save_result": "results.storage",
+    "export_result": "results.export",
     # experiments
     "RunSpec": "experiments.run_spec", "build_run": "experiments.run_spec",
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",

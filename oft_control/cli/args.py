@@ -6,6 +6,10 @@ from __future__ import annotations
 import argparse
 import signal
 import threading
+from pathlib import Path
+
+from ..model.engines import DEFAULT_ENGINE, ENGINES
+from ..model.friction_terms import COEFFICIENTS, FRICTION_TERMS, FRICTION_TERMS_TABLE
 
 
 def float_list(text: str) -> tuple[float, ...]:
@@ -47,6 +51,27 @@ def non_negative_int(text: str) -> int:
     raise argparse.ArgumentTypeError(f"{text!r} is not a whole number ≥ 0")
 
 
+def seed(text: str) -> int:
+    """Parse a seed, a whole number in 0 … 2**32 − 1 (argparse type of every ``--seed``)."""
+    from ..errors import MAX_SEED
+
+    if text.strip().isdigit() and int(text) <= MAX_SEED:
+        return int(text)
+    raise argparse.ArgumentTypeError(f"{text!r} is not a seed: expected a whole number in "
+                                     f"0 … 2**32 − 1 ({MAX_SEED})")
+
+
+def bounded_int(limit: int, what: str):
+    """An argparse type: a whole number in 1 … `limit` (`what` names the bound's reason)."""
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"{text} is more than {limit} ({what})")
+        return value
+    parse.__name__ = "bounded_int"
+    return parse
+
+
 def positive_float(text: str) -> float:
     """Parse a finite float > 0 (argparse type)."""
     return _number(text, allow_zero=False)
@@ -72,6 +97,66 @@ def gain_override(text: str) -> tuple[str, tuple[float, ...]]:
     return name, float_list(values)
 
 
+def torque_limits(text: str):
+    """Parse ``--torque-limit``: ``T1,T2,…`` (one per joint, N·m) → floats, or
+    ``NAME=VALUE,NAME=VALUE`` (the joints that lack a limit, or overrides) → {name: N·m}."""
+    if "=" not in text:
+        return float_list(text)
+    out: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = float("nan")
+        if not sep or not name.strip() or not 0 < number < float("inf"):
+            raise argparse.ArgumentTypeError(
+                f"{part!r} in {text!r}: expected NAME=VALUE with a torque limit VALUE > 0 N·m "
+                f"(e.g. wrist=5,gripper=2), or one number per joint (e.g. 150,15)")
+        if name.strip() in out:
+            raise argparse.ArgumentTypeError(f"joint {name.strip()!r} is named twice in {text!r}")
+        out[name.strip()] = number
+    return out
+
+
+def lock_joint(text: str) -> tuple[str, float]:
+    """Parse ``--lock-joint NAME=VALUE`` (rad or m)."""
+    name, sep, value = text.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not sep or not name.strip() or not abs(number) < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with a finite "
+                                         f"position VALUE, rad or m (e.g. gripper_joint=0.02)")
+    return name.strip(), number
+
+
+def add_robot_arguments(p, torque_limit: bool = True) -> None:
+    """The options of the commands that load a robot: ``--package-dir`` (repeatable),
+    ``--lock-joint NAME=VALUE`` (repeatable) and, with `torque_limit`, ``--torque-limit``."""
+    p.add_argument("--package-dir", action="append", type=Path, default=[], metavar="DIR",
+                   help="folder holding ROS packages for package:// meshes, searched first "
+                        "(e.g. a workspace's install/share or src); repeatable")
+    p.add_argument("--lock-joint", action="append", type=lock_joint, default=[],
+                   metavar="NAME=VALUE",
+                   help="lock a joint at VALUE (rad or m), e.g. a gripper: it is no longer a "
+                        "controlled joint; repeatable")
+    if torque_limit:
+        p.add_argument("--torque-limit", type=torque_limits, default=None,
+                       metavar="T1,T2,…|NAME=T,…",
+                       help="torque limits, N·m: one per joint, or NAME=VALUE for the joints "
+                            "without an effort limit in the URDF (or to override some) "
+                            "(default: the URDF's effort limits)")
+
+
+def robot_options(args) -> dict:
+    """``load_robot``/`RunSpec` keywords of the robot options: package_dirs, lock_joints."""
+    locks = dict(getattr(args, "lock_joint", []) or [])
+    return {"package_dirs": tuple(str(d) for d in getattr(args, "package_dir", []) or []),
+            "lock_joints": locks or None}
+
+
 def add_sensor_arguments(p) -> None:
     """The sensor options of ``oft run`` and ``oft tune`` (docs/theory.md §8)."""
     p.add_argument("--sample-rate", type=positive_float, default=None, metavar="HZ",
@@ -95,21 +180,23 @@ def sensor_from_args(args, seed: int = 0):
 def add_plant_arguments(p) -> None:
     """The plant options (docs/theory.md §7): what the arm really is, and friction adaptation."""
     g = p.add_argument_group("plant (what the arm really is; default: the model itself)")
-    g.add_argument("--plant", default="pinocchio", choices=["pinocchio", "mujoco"],
-                   help="engine: our RK4 on Pinocchio's ABA, or MuJoCo stepping itself with the "
-                        "controller sampled at its step (needs --sample-rate)")
+    g.add_argument("--plant", default=DEFAULT_ENGINE, choices=list(ENGINES),
+                   help="engine: " + "; ".join(f"{e.name}: {e.summary}"
+                                                for e in ENGINES.values()))
     g.add_argument("--friction", default=None, metavar="PRESET",
                    help="joint friction of the plant: cicese_two_link, panda_sigmoid, or urdf "
                         "(the URDF's <dynamics damping friction>)")
     g.add_argument("--friction-model", default=None, metavar="TERMS",
-                   help="friction terms joined by '+' (viscous, coulomb, stribeck, sigmoid) "
-                        "with --viscous/--coulomb/--coulomb-smoothing")
-    g.add_argument("--viscous", type=float_list, default=None, metavar="F1,F2,…",
-                   help="viscous friction f_v, N·m·s/rad per joint")
-    g.add_argument("--coulomb", type=float_list, default=None, metavar="F1,F2,…",
-                   help="Coulomb friction f_c, N·m per joint (smoothed as f_c tanh(q̇/ε))")
-    g.add_argument("--coulomb-smoothing", type=positive_float, default=None, metavar="EPS",
-                   help="ε of the plant's Coulomb smoothing, rad/s (default 0.01)")
+                   help=f"friction terms joined by '+' ({', '.join(FRICTION_TERMS)}) with their "
+                        f"coefficients below")
+    for c in COEFFICIENTS.values():
+        terms = [t.name for t in FRICTION_TERMS_TABLE.values() if c.name in t.coefficients]
+        g.add_argument(c.flag, type=float_list, default=None, dest=f"friction_{c.name}",
+                       metavar="V" if c.shared else "V1,V2,…",
+                       help=f"{c.description}, {c.unit} "
+                            f"{'(one value or one per joint' if c.shared else '(per joint'}; "
+                            f"term {'/'.join(terms)}"
+                            f"{f'; default {c.default:g}' if c.default is not None else ''})")
     g.add_argument("--armature", type=float_list, default=None, metavar="J1,J2,…",
                    help="rotor inertia of the plant, kg·m² per joint (unmodelled unless "
                         "--adapt-friction includes rotor_inertia)")
@@ -126,8 +213,8 @@ def plant_spec_from_args(args):
     """The `PlantSpec` of the plant options."""
     from ..model.plant_spec import PlantSpec
 
-    coefficients = {k: v for k, v in (("viscous", args.viscous), ("coulomb", args.coulomb),
-                                      ("smoothing", args.coulomb_smoothing)) if v is not None}
+    coefficients = {name: getattr(args, f"friction_{name}") for name in COEFFICIENTS
+                    if getattr(args, f"friction_{name}") is not None}
     return PlantSpec(engine=args.plant, friction=args.friction,
                      friction_terms=args.friction_model, friction_coefficients=coefficients,
                      armature=args.armature, actuator_time_constant=args.actuator_lag,

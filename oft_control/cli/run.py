@@ -14,14 +14,16 @@ from ..controllers.registry import CONTROLLER_NAMES
 from .animate import html_line
 from .args import (
     add_plant_arguments,
+    add_robot_arguments,
     add_sensor_arguments,
     float_list,
     gain_names,
     gain_override,
     non_negative_float,
-    non_negative_int,
     plant_spec_from_args,
     positive_float,
+    robot_options,
+    seed,
     sensor_from_args,
 )
 
@@ -51,9 +53,13 @@ def add_parser(sub) -> None:
     p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLER_NAMES),
                    help="controller (default adaptive_oft; baselines take gains derived from "
                         "the OFT gains)")
-    p.add_argument("--trajectory", default=None, choices=["T1", "T2", "T3", "home"],
-                   help="desired trajectory: T1–T3 (two-link arm) or home (two sines per joint "
-                        "around the home posture; default T1 on two_link, home otherwise)")
+    p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
+                   help="desired trajectory: T1–T3 (two-link arm), home (two sines per joint "
+                        "around the home posture; default T1 on two_link, home otherwise), or "
+                        "a .csv (t, q_<joint>…) or .toml (waypoints) file: docs/trajectories.md")
+    p.add_argument("--smoothing", type=non_negative_float, default=None, metavar="S",
+                   help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 "
+                        "for a CSV; 0 interpolates every sample)")
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
     p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
@@ -62,8 +68,7 @@ def add_parser(sub) -> None:
                    help="simulated time, s (default 20)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
                    help="RK4 step, s (default 0.001)")
-    p.add_argument("--torque-limit", type=float_list, default=None, metavar="T1,T2,…",
-                   help="torque limits, N·m, one per joint (default: the URDF's effort limits)")
+    add_robot_arguments(p)
     p.add_argument("--home", type=float_list, default=None, metavar="Q1,Q2,…",
                    help="home posture of the 'home' trajectory, rad, one per joint")
     p.add_argument("--amplitude", type=positive_float, default=None, metavar="RAD",
@@ -73,9 +78,11 @@ def add_parser(sub) -> None:
                    help=f"override one gain ({', '.join(gain_names())}; symbols in "
                         f"docs/theory.md); repeatable")
     add_sensor_arguments(p)
-    p.add_argument("--seed", type=non_negative_int, default=0, help="noise seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="noise seed, 0 … 2**32 − 1 (default 0)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="results folder (default: a fresh folder under results/)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier oft result in --out (without it, one is refused)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--html", type=Path, default=None, metavar="FILE",
                    help="also write the run's animation as one offline HTML file")
@@ -85,21 +92,27 @@ def add_parser(sub) -> None:
 
 def cmd_run(args) -> int:
     """Run ``oft run``."""
-    from ..experiments.run_spec import RunSpec, build_run, fresh_result_dir, simulate_built
-    from ..results.storage import check_output_folder, claim_result_folder, save_result
+    from ..experiments.run_spec import (RunSpec, build_run, fresh_result_dir,
+                                        is_trajectory_file, simulate_built)
+    from ..results.storage import (check_output_folder, claim_result_folder, folder_state,
+                                   save_result)
 
     spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
                    controller=args.controller, theta0_scale=args.theta0_scale,
+                   smoothing=args.smoothing,
                    q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
                    torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
                    gains=dict(args.gain) or None,
                    sensor=sensor_from_args(args, args.seed),
                    plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
-                   preset_file=args.preset_file)
-    trajectory = spec.trajectory or ("T1" if spec.robot == "two_link" else "home")
+                   preset_file=args.preset_file, **robot_options(args))
+    trajectory = Path(spec.trajectory).stem if is_trajectory_file(spec.trajectory) else (
+        spec.trajectory or ("T1" if spec.robot == "two_link" else "home"))
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
-    check_output_folder(out)
+    # without --out the folder is claimed afresh before saving: nothing earlier is replaced
+    check_output_folder(out, overwrite=args.overwrite or args.out is None)
+    state = folder_state(out) if args.out is not None else False   # must hold until the save
     if args.html is not None:
         from ..viz.animation import check_html_target
         check_html_target(args.html)
@@ -128,7 +141,7 @@ def cmd_run(args) -> int:
         out = claim_result_folder(out)
     _stage(f"saving {out}{' and its figures' if figures else ''} …")
     mark = time.perf_counter()
-    save_result(result, out, figures=figures)
+    save_result(result, out, figures=figures, overwrite=args.overwrite, expected=state)
     times["saving"] = time.perf_counter() - mark - times.get("figures", 0.0)
     log.info("saving: %.2f s (result.npz, summary.json)", times["saving"])
     if "figures" in times:
@@ -136,7 +149,8 @@ def cmd_run(args) -> int:
     sim_time = time.perf_counter() - start
     resolved = replace(spec, trajectory=result.config.get("run_spec", {}).get("trajectory",
                                                                           spec.trajectory))
-    print(format_summary(result.metrics(), resolved, out, sim_time, times))
+    print(format_summary(result.metrics(), resolved, out, sim_time, times,
+                         fit=getattr(built.trajectory, "fit_summary", None)))
     if args.html is not None:
         from ..viz.animation import export_html
         _stage(f"writing the animation {args.html} …")
@@ -173,9 +187,10 @@ def _wall_text(wall: float, duration: float, times: dict[str, float] | None) -> 
 
 
 def format_summary(m: dict, spec, out: Path, wall: float,
-                   times: dict[str, float] | None = None) -> str:
-    """A readable table of the run's metrics; `wall` is the total wall time, s, and `times`
-    its split by stage (build, simulation, saving, figures), s."""
+                   times: dict[str, float] | None = None, fit: str | None = None) -> str:
+    """A readable table of the run's metrics; `wall` is the total wall time, s, `times`
+    its split by stage (build, simulation, saving, figures), s, and `fit` what was fitted
+    to a user's trajectory samples."""
     def vec(values, fmt=None):
         def one(v):
             return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
@@ -187,6 +202,7 @@ def format_summary(m: dict, spec, out: Path, wall: float,
     settle = m["settling_time_s"]
     rows = [
         ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
+        *([("trajectory fit", fit)] if fit else []),
         ("controller / preset", f"{spec.controller} / "
          f"{spec.preset_file or spec.preset}"
          + (f" + friction columns {spec.adapt_friction}" if spec.adapt_friction else "")),
@@ -195,7 +211,7 @@ def format_summary(m: dict, spec, out: Path, wall: float,
         ("plant", spec.plant.summary()),
         ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
         ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
-        ("settling time (1e-3 rad)", "not settled" if settle is None else f"{settle:.3f} s"),
+        ("settling time (1e-3 rad)", _settle_text(settle, m["duration_s"])),
         ("max error after 5 s", "n/a" if m["max_error_after_5s_rad"] is None
          else f"{m['max_error_after_5s_rad']:.3e} rad"),
         ("peak torque commanded", vec(m["peak_torque_cmd_Nm"]) + " N·m"),
@@ -210,6 +226,17 @@ def format_summary(m: dict, spec, out: Path, wall: float,
     ]
     width = max(display_width(k) for k, _ in rows)
     return "\n".join(k + " " * (width - display_width(k) + 2) + v for k, v in rows)
+
+
+def _settle_text(settle: float | None, duration: float) -> str:
+    """The settling time, s, or why there is none (a run shorter than the final window)."""
+    from ..results.metrics import FINAL_WINDOW_S
+
+    if settle is not None:
+        return f"{settle:.3f} s"
+    if duration < FINAL_WINDOW_S * (1 - 1e-9):
+        return f"n/a (the run is shorter than the {FINAL_WINDOW_S:g} s window)"
+    return "not settled"
 
 
 def _relative_error(estimate, truth) -> str:

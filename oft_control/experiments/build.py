@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..model.engines import DEFAULT_ENGINE
+from ..simulation.engine_run import check_engine
 from ..controllers import build_controller
 from ..model.variants import perturbed_plant
 from ..controllers.base import Controller
@@ -43,7 +45,7 @@ class ExperimentRun:
     controller: Controller
     options: SimulationOptions
     info: dict
-    engine: str = "pinocchio"
+    engine: str = DEFAULT_ENGINE
 
 
 def _arrays(values: dict) -> dict:
@@ -64,14 +66,15 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     sim, rob = spec.simulation, spec.robot
     spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
                                        q0_offset=sim.q0_offset, duration=sim.duration,
-                                       dt=sim.dt, torque_limit=rob.torque_limit)
-    if spec.trajectory.name is not None:
-        spec_kwargs["trajectory"] = spec.trajectory.name
+                                       dt=sim.dt, torque_limit=rob.torque_limit,
+                                       package_dirs=rob.package_dirs,
+                                       lock_joints=rob.lock_joints,
+                                       sensor=sensor_model(spec.sensor, 0))   # seed: per run
+    spec_kwargs.update(spec.trajectory.run_spec_values())
     if ctrl.preset is not None:
         spec_kwargs["preset"] = ctrl.preset
     if ctrl.preset_file is not None:
         spec_kwargs["preset_file"] = ctrl.preset_file
-        spec_kwargs["sensor"] = sensor_model(spec.sensor, 0)   # compared with [tuned_for]
     try:
         spec_kwargs.update(plant=spec.plant.plant_spec(base=source),
                            adapt_friction=ctrl.adapt_friction,
@@ -133,6 +136,10 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
         options.check_memory(n, controller.state_size, p)
     except ConfigError as exc:
         raise exc.located(f"{source}: simulation") from None
+    try:
+        check_engine(spec.plant.engine, plant, options)
+    except ConfigError as exc:
+        raise exc.located(f"{source}: plant") from None
     info.update(theta_nominal=theta_nominal.tolist(), model_scale=scale,
                 sensor=sensor.to_dict(), sample_period_s=period,
                 peak_required_torque_Nm=built.peak_required_torque.tolist())

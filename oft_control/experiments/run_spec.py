@@ -26,9 +26,10 @@ from ..model.robot import Robot
 from ..model.catalog import load_robot
 from ..simulation import SensorModel
 from ..model.plant_spec import PlantSpec
-from ..simulation import PinocchioPlant, SimulationOptions, simulate
+from ..simulation import PinocchioPlant, SimulationOptions
+from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
-from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, MultiSineTrajectory,
+from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
                          home_trajectory, paper_trajectory)
 
 log = logging.getLogger(__name__)
@@ -46,8 +47,9 @@ class RunSpec:
 
     Attributes:
         robot: bundled name, example-robot-data name or URDF path.
-        trajectory: ``T1``/``T2``/``T3`` (two-link arm) or ``home`` (any arm: two sines per
-            joint around the home posture); None: T1 on the two-link arm, home otherwise.
+        trajectory: ``T1``/``T2``/``T3`` (two-link arm), ``home`` (any arm: two sines per
+            joint around the home posture), or the path of a ``.csv``/``.toml`` trajectory
+            file (`trajectory_file`); None: T1 on the two-link arm, home otherwise.
         preset: gain preset: ``recommended``, ``seed`` or ``high_gamma`` on the two-link arm; any other arm
             has ``recommended`` only (gains sized per joint from the torque margin, capped by
             inertia: `margin_sized_gains`).
@@ -56,9 +58,17 @@ class RunSpec:
         q0_offset: q(0) − q_d(0), rad, per joint (None: start on the trajectory).
         duration: simulated time, s.
         dt: RK4 step, s.
-        torque_limit: τ_max per joint, N·m (None: the URDF's effort limits).
+        torque_limit: τ_max per joint, N·m (None: the URDF's effort limits), or
+            ``{joint: τ_max}`` for the joints that lack one (or to override them).
+        package_dirs: folders searched first for ``package://`` meshes (ROS packages).
+        lock_joints: ``{joint: value}`` (rad or m) of joints locked out of the model, e.g. a
+            gripper (not a controlled joint; its mass becomes payload of its parent link).
         home: home posture of the ``home`` trajectory, rad per joint (None: the robot's).
         amplitude: amplitude of the ``home`` trajectory, rad (None: 0.2).
+        waypoints: ((t, (q_1, …, q_n)), …), s and rad: a trajectory through these waypoints
+            (with `trajectory` None), fitted like a trajectory file's waypoints.
+        smoothing: knot spacing of a trajectory file's or the waypoints' least-squares fit, s
+            (0 interpolates every sample; None: 0.1 s for a CSV, 0 for waypoints).
         gains: overrides of single gains of the controller by name (its `gains_class`
             fields), e.g. ``{"k_stiffness": [20, 20, 10, 5, 5, 2]}`` (applied after the
             preset or sizing; baselines derive their defaults from the OFT gains).
@@ -84,16 +94,24 @@ class RunSpec:
     torque_limit: tuple[float, ...] | None = None
     home: tuple[float, ...] | None = None
     amplitude: float | None = None
+    waypoints: tuple | None = None
+    smoothing: float | None = None
     gains: dict | None = None
     sensor: SensorModel = SensorModel()
     plant: PlantSpec = PlantSpec()
     adapt_friction: str | None = None
     coulomb_smoothing: float = 0.01
     preset_file: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    lock_joints: dict | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready copy."""
         def plain(v):
+            if isinstance(v, tuple) and all(isinstance(x, str) for x in v):
+                return list(v)                      # package_dirs
+            if isinstance(v, (tuple, list)) and any(isinstance(x, (tuple, list)) for x in v):
+                return [plain(x) for x in v]          # waypoints: (t, (q_1, …)) pairs
             if isinstance(v, (tuple, np.ndarray)):
                 return np.asarray(v, dtype=float).tolist()
             if isinstance(v, dict):
@@ -111,7 +129,7 @@ class BuiltRun:
     spec: RunSpec
     robot: Robot
     regressor: Regressor
-    trajectory: MultiSineTrajectory
+    trajectory: DesiredTrajectory
     controller: Controller
     options: SimulationOptions
     peak_required_torque: np.ndarray
@@ -128,11 +146,18 @@ def build_run(spec: RunSpec) -> BuiltRun:
     """
     controller_class(spec.controller)                  # an unknown name fails first
     _check_values(spec)
-    robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home)
+    robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home,
+                       package_dirs=tuple(spec.package_dirs), lock_joints=spec.lock_joints)
     options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
                                 q0_offset=spec.q0_offset).validated(robot.nv)
     plant = build_plant(spec.plant, robot)
+    check_engine(spec.plant.engine, plant, options)
+    if isinstance(plant, PinocchioPlant):
+        plant.check_lag_step(options.effective_dt)
+    options.check_memory(robot.nv, 0, 0)       # a lower bound, before the feasibility grid
     name, trajectory = _trajectory(spec, robot)
+    if hasattr(trajectory, "fit_summary"):
+        log.info("trajectory %s: %s", name, trajectory.fit_summary)
     peak = check_feasibility(robot, trajectory, spec.duration)
     regressor, gains, theta = _model(spec, robot, trajectory, peak)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
@@ -141,6 +166,7 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak)
     controller = build_controller(spec.controller, setup, spec.gains)
+    warn_broken_conditions(getattr(controller, "gains", None), spec)
     return BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                     options, peak, setup, plant)
 
@@ -150,29 +176,63 @@ def _check_values(spec: RunSpec) -> None:
         raise ConfigError(f"theta0_scale = {spec.theta0_scale!r} must be a finite number ≥ 0")
     for field_name in ("q0_offset", "home", "torque_limit"):
         value = getattr(spec, field_name)
+        if isinstance(value, dict):
+            value = list(value.values())
         if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
             raise ConfigError(f"{field_name} = {list(value)} must hold finite numbers")
 
 
 def _is_two_link(robot: Robot) -> bool:
-    return robot.name == TWO_LINK and robot.source == "bundled"
+    """The paper's arm: the bundled two-link URDF with both joints (a locked joint makes it
+    another arm: base parameters, the home trajectory, margin-sized gains)."""
+    return robot.name == TWO_LINK and robot.source == "bundled" and not robot.locked_joints
 
 
-def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, MultiSineTrajectory]:
-    """The trajectory's resolved name and the trajectory (T1 on the two-link arm, else home)."""
+def is_trajectory_file(name: str | None) -> bool:
+    """True when a `RunSpec.trajectory` names a trajectory file rather than a trajectory."""
+    return name is not None and (Path(name).suffix.lower() in (".csv", ".toml")
+                                 or "/" in name or "\\" in name)
+
+
+def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, DesiredTrajectory]:
+    """The trajectory's resolved name and the trajectory (T1 on the two-link arm, else home;
+    a user's file or waypoints fitted and checked against the position and velocity limits)."""
+    from ..trajectory_file import (check_limits, fit_spline, load_trajectory_file,
+                                   waypoint_samples)
+
     two_link = _is_two_link(robot)
     name = spec.trajectory or ("T1" if two_link else HOME_TRAJECTORY_NAME)
-    if name == HOME_TRAJECTORY_NAME:
+    if spec.waypoints is not None and spec.trajectory is not None:
+        raise ConfigError(f"give a trajectory ({spec.trajectory!r}) or waypoints, not both")
+    if spec.smoothing is not None and spec.waypoints is None \
+            and not is_trajectory_file(spec.trajectory):
+        raise ConfigError(f"smoothing applies to a trajectory file or waypoints only (got "
+                          f"trajectory {name!r})")
+    if spec.waypoints is not None:
+        name = "waypoints"
+        t, q = waypoint_samples(list(spec.waypoints), robot.nv, "trajectory")
+        trajectory = fit_spline(t, q, robot.joint_names, spec.smoothing or 0.0)
+    elif is_trajectory_file(spec.trajectory):
+        trajectory = load_trajectory_file(spec.trajectory, robot.joint_names,
+                                          smoothing=spec.smoothing)
+    elif name == HOME_TRAJECTORY_NAME:
         lower, upper = robot.position_limits
         trajectory = home_trajectory(robot.home_posture(), lower, upper,
                                      amplitude=DEFAULT_AMPLITUDE if spec.amplitude is None
-                                     else spec.amplitude)
+                                     else spec.amplitude, joint_names=robot.joint_names,
+                                     requested=spec.amplitude is not None
+                                     or spec.home is not None)
     elif name in PAPER_TRAJECTORIES and two_link:
         trajectory = paper_trajectory(name)
     else:
         valid = sorted(PAPER_TRAJECTORIES) + [HOME_TRAJECTORY_NAME] if two_link \
             else [HOME_TRAJECTORY_NAME]
-        raise ConfigError(f"trajectory {name!r} is not available on {robot.name}; valid: {valid}")
+        raise ConfigError(f"trajectory {name!r} is not available on {robot.name}; valid: "
+                          f"{valid} or a trajectory file (.csv, .toml)", value=name,
+                          valid=valid)
+    if hasattr(trajectory, "fit_summary"):
+        check_limits(trajectory, *robot.position_limits, robot.model.velocityLimit,
+                     spec.duration)
     for field_name in ("amplitude", "home"):
         if getattr(spec, field_name) is not None and name != HOME_TRAJECTORY_NAME:
             raise ConfigError(f"{field_name} applies to the 'home' trajectory only "
@@ -207,18 +267,37 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak):
     return regressor, gains, theta
 
 
+def warn_broken_conditions(gains, spec: RunSpec) -> None:
+    """Log a warning when the OFT gains break ξ < A/B (docs/theory.md §4), naming the bound:
+    given by hand (``--gain``) or by a preset, before simulating."""
+    check = getattr(gains, "broken_conditions", None)
+    if check is None:
+        return
+    source = (f"preset file {spec.preset_file}" if spec.preset_file
+              else f"preset {spec.preset}") + (" with --gain overrides" if spec.gains else "")
+    for line in check():
+        log.warning("gains (%s): %s", source, line)
+
+
+def preset_context(spec: RunSpec, robot: Robot) -> dict:
+    """What a run is, as a preset's ``[tuned_for]`` records it (`PresetFile.mismatches`)."""
+    sensor = {k: v for k, v in spec.sensor.to_dict().items() if v is not None and k != "seed"}
+    return {"robot": spec.robot, "trajectory": spec.trajectory or (
+        "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
+        "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
+        "sensor": sensor, "adapt_friction": spec.adapt_friction}
+
+
 def preset_file_gains(spec: RunSpec, robot: Robot, regressor: Regressor):
     """The OFT gains of `spec.preset_file`; warns (log) when it was tuned for another task."""
     preset = load_preset_file(resolve_path(spec.preset_file))
     gains = preset_gains(preset)
     check_preset_sizes(preset, gains, robot, regressor, friction=bool(spec.adapt_friction))
-    sensor = {k: v for k, v in spec.sensor.to_dict().items() if v is not None and k != "seed"}
-    actual = {"robot": spec.robot, "trajectory": spec.trajectory or (
-        "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
-        "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
-        "sensor": sensor, "adapt_friction": spec.adapt_friction}
-    for line in preset.mismatches(actual):
+    for line in preset.mismatches(preset_context(spec, robot)):
         log.warning("preset %s: %s", preset.path, line)
+    if preset.extra.get("settled") is False:
+        log.warning("preset %s: written by oft tune --write-unsettled (its search found no "
+                    "candidate that settled on every member)", preset.path)
     return gains
 
 
@@ -259,19 +338,17 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) ->
     """The setup with friction columns appended to the regressor: Γ_f sized from the torque
     margins (`controllers.sizing.friction_adaptation_gains`), θ̂_f(0) = 0 (docs/theory.md §7)."""
     from ..controllers.sizing import friction_adaptation_gains
-    from ..regressor.friction import FrictionAwareRegressor, friction_column_peaks
+    from ..regressor.friction import (FRICTION_COLUMNS, FrictionAwareRegressor,
+                                      friction_column_peaks)
 
     terms = [t.strip() for t in spec.adapt_friction.split("+")]
-    valid = ("viscous", "coulomb", "rotor_inertia")
-    unknown = [t for t in terms if t not in valid]
+    unknown = [t for t in terms if t not in FRICTION_COLUMNS]
     if unknown or not terms:
         raise ConfigError(f"adapt_friction = {spec.adapt_friction!r}: unknown term(s) "
-                          f"{unknown}; valid terms {list(valid)} joined by '+'",
-                          value=spec.adapt_friction, valid=list(valid))
-    reg = FrictionAwareRegressor(setup.regressor, viscous="viscous" in terms,
-                                 coulomb="coulomb" in terms,
-                                 rotor_inertia="rotor_inertia" in terms,
-                                 coulomb_smoothing=spec.coulomb_smoothing)
+                          f"{unknown}; valid terms {list(FRICTION_COLUMNS)} joined by '+'",
+                          value=spec.adapt_friction, valid=list(FRICTION_COLUMNS))
+    reg = FrictionAwareRegressor(setup.regressor, coulomb_smoothing=spec.coulomb_smoothing,
+                                 **{column: column in terms for column in FRICTION_COLUMNS})
     gains = setup.oft_gains
     gamma = np.atleast_1d(np.asarray(gains.adaptation_gain, float))
     p = setup.regressor.num_parameters
@@ -296,13 +373,12 @@ def run(spec: RunSpec) -> SimResult:
 
 
 def simulate_built(built: BuiltRun) -> SimResult:
-    """Simulate a run made by `build_run` (on its plant: the Pinocchio or the MuJoCo engine)."""
+    """Simulate a run made by `build_run` (on its plant's engine, `model.engines`)."""
     config = {"run_spec": built.spec.to_dict(),
-              "peak_required_torque_Nm": built.peak_required_torque.tolist()}
-    if built.spec.plant.engine == "mujoco":
-        from ..simulation.loop_mujoco import simulate_mujoco
-        return simulate_mujoco(built.plant, built.controller, built.options, config=config)
-    return simulate(built.plant, built.controller, built.options, config=config)
+              "peak_required_torque_Nm": built.peak_required_torque.tolist(),
+              "trajectory": built.trajectory.to_dict()}
+    return simulate_on(built.plant, built.controller, built.options,
+                       engine=built.spec.plant.engine, config=config)
 
 
 def fresh_result_dir(root: Path, label: str) -> Path:

@@ -28,7 +28,8 @@ Runs are deterministic, so an interrupted-and-resumed experiment equals an unint
 
 Parallelism: ``workers > 1`` uses local processes; ``scheduler="tcp://host:8786"`` submits
 the runs to an existing Dask ``distributed`` scheduler (results come back by value: the
-workers need oft_control installed, not a shared file system).
+workers need oft_control installed, not a shared file system), after `dask_client.connect`
+has checked it answers like one and has a worker (stated deadlines).
 """
 
 from __future__ import annotations
@@ -54,9 +55,10 @@ from .folder import ExperimentLock, check_owner, identity
 from .spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from ..progress import Progress
 from .result_check import checked_summary
+from ..results.metrics import FINAL_WINDOW_S
 from ..results.sim_result import SimResult
 from ..results.storage import is_result_folder, recover_results, save_result
-from ..simulation import simulate
+from ..simulation.engine_run import simulate_on
 from .workers import bind_to_parent
 
 log = logging.getLogger(__name__)
@@ -95,11 +97,8 @@ def execute_run(run: RunConfig, source: str = "<experiment>") -> SimResult:
     config = {"experiment_run": {**run.to_dict(), "digest": run.digest(), "source": source},
               "experiment_info": built.info}
     regressor = getattr(built.controller, "regressor", built.regressor)
-    if built.engine == "mujoco":
-        from ..simulation.loop_mujoco import simulate_mujoco
-        return simulate_mujoco(built.plant, built.controller, built.options,
-                               regressor=regressor, config=config)
-    return simulate(built.plant, built.controller, built.options, regressor, config=config)
+    return simulate_on(built.plant, built.controller, built.options, engine=built.engine,
+                       regressor=regressor, config=config)
 
 
 def run_folder(folder: Path, run: RunConfig) -> Path:
@@ -151,18 +150,10 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
                 yield run, exc
         return
     if scheduler is not None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise ConfigError("scheduler given but Dask 'distributed' is not installed: "
-                              "pip install 'oft_control[distributed]'") from None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r} (expected an "
-                              f"address like tcp://host:8786): {exc}") from None
-        submit, completed, close = (lambda *a: client.submit(*a, pure=False), as_completed,
-                                    client.close)
+        from .dask_client import completed as dask_completed, connect
+        client = connect(scheduler)      # deadlines: connection, handshake, first worker
+        submit, close = lambda *a: client.submit(*a, pure=False), client.close
+        completed = lambda fs: dask_completed(client, fs)  # noqa: E731 (stops without workers)
     else:
         pool = cf.ProcessPoolExecutor(max_workers=workers,
                                       mp_context=multiprocessing.get_context("spawn"),
@@ -225,6 +216,9 @@ def run_experiment(experiment: str | Path | ExperimentSpec, output: str | Path |
         selected = runs
     folder = Path(output) if output is not None else default_output(spec)
     check_owner(folder, spec, force)       # before validating: refuse a wrong folder at once
+    if scheduler is not None:              # a silent or foreign service: before any file
+        from .dask_client import probe_scheduler
+        probe_scheduler(scheduler)
     todo = [r for r in selected if not is_finished(folder, r)]
     if progress is not False and len(todo) > VALIDATION_NOTICE_RUNS:
         print(f"experiment: checking {len(todo):,} runs before the first starts", file=sys.stderr,
@@ -265,7 +259,7 @@ def _run_locked(spec: ExperimentSpec, folder: Path, runs: list[RunConfig],
                 log.error("run %s failed: %s", run.run_id, outcome)
                 report.failed.append((run.run_id, str(outcome) or type(outcome).__name__))
             else:
-                save_result(outcome, run_folder(folder, run))
+                save_result(outcome, run_folder(folder, run), overwrite=True)
                 summaries[run.run_id] = finished_summary(folder, run)
                 report.executed += 1
             bar.step(run.run_id)
@@ -339,7 +333,7 @@ def write_index(folder: Path, spec: ExperimentSpec, runs: list[RunConfig],
                "encoder_counts_per_rev": sensor.get("encoder_counts_per_rev"),
                "noise_std_rad": sensor.get("noise_std_rad"),
                "model_scale": info.get("model_scale"), "wall_time_s": s["wall_time_s"],
-               "message": s["message"], "folder": str(path)}
+               "message": s["message"], "folder": str(path), "duration_s": s.get("duration_s")}
         rows.append(row)
     columns = list(INDEX_COLUMNS[:7]) + keys + list(INDEX_COLUMNS[7:])
     buf = io.StringIO()
@@ -398,7 +392,9 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
             return f"{fmt.format(np.median(values))} [{fmt.format(values.max())}]"
 
         not_settled = len(settle) - settled.size
-        settle_text = ("not settled" if not settled.size else stat(settled, "{:.2f}")
+        short = all(_num(r.get("duration_s")) < FINAL_WINDOW_S * (1 - 1e-9) for r in group)
+        settle_text = (f"n/a (< {FINAL_WINDOW_S:g} s run)" if short else "not settled"
+                       if not settled.size else stat(settled, "{:.2f}")
                        + (f" ({not_settled} not settled)" if mc and not_settled else ""))
         cells = ([label] + [group[0].get(k, "") for k in keys] + ([str(len(group))] if mc else [])
                  + [stat(final, "{:.2e}"), settle_text,

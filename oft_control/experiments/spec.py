@@ -4,8 +4,9 @@ An experiment is one robot and trajectory, a list of controllers, a sensor model
 perturbation, and optionally a sweep grid and/or a Monte Carlo count::
 
     [experiment]                     name, description, seed, output, workers
-    [robot]                          name, torque_limit
-    [trajectory]                     name
+    [robot]                          name, torque_limit, package_dirs, lock_joints
+    [trajectory]                     name | file (.csv/.toml) | [[trajectory.waypoints]] t, q;
+                                     smoothing; home, amplitude (of the home trajectory)
     [simulation]                     duration, dt, q0_offset, theta0_scale, error_bound
     [sensor]                         sample_rate_hz, encoder_counts_per_rev, noise_std_rad, delay_samples
     [perturbation]                   payload_mass_kg, payload_com_m, parameter_error_pct
@@ -47,9 +48,12 @@ from typing import Any
 import numpy as np
 
 from ..controllers import CONTROLLER_CLASSES
-from ..controllers.preset_files import read_toml
-from ..errors import ConfigError
-from .inputs import preset_file_digest, resolve_robot_name, run_inputs
+from ..errors import MAX_SEED, ConfigError
+from ..model.engines import DEFAULT_ENGINE
+from ..model.friction_terms import COEFFICIENTS
+from ..toml_input import read_toml
+from ..trajectory_file import trajectory_file_digests
+from .inputs import plant_urdf_digest, preset_file_digest, resolve_relative_paths, run_inputs
 from ..simulation import SensorModel, SimulationOptions
 
 log = logging.getLogger(__name__)
@@ -82,17 +86,43 @@ class ExperimentSection:
 
 @dataclass(frozen=True)
 class RobotSection:
-    """``[robot]``: a loadable robot name or URDF path; torque limits τ_max per joint, N·m."""
+    """``[robot]``: a loadable robot name or URDF path; torque limits τ_max, N·m (one per
+    joint, or a table ``{joint = N·m}`` for the joints that lack one); ``package_dirs``
+    (folders of ROS packages for ``package://`` meshes, relative to the file); ``lock_joints``
+    (a table ``{joint = value}``, rad or m: e.g. a gripper, not a controlled joint)."""
 
     name: str = _f("str", "two_link")
-    torque_limit: tuple[float, ...] | None = _f("floats")
+    torque_limit: tuple[float, ...] | dict | None = _f("floats_or_numbers")
+    package_dirs: tuple[str, ...] = _f("strs", ())
+    lock_joints: dict | None = _f("numbers")
 
 
 @dataclass(frozen=True)
 class TrajectorySection:
-    """``[trajectory]``: the desired trajectory's name (None: the robot's default)."""
+    """``[trajectory]``: the desired trajectory: a name (None: the robot's default), a file
+    (``.csv`` of t, q_<joint>… or ``.toml`` waypoints; relative to the experiment file) or
+    waypoints ``[[trajectory.waypoints]] t = … (s), q = […] (rad)``; smoothing: knot spacing
+    of the fit, s (0 interpolates; docs/trajectories.md); home (rad per joint) and amplitude
+    (rad) of the ``home`` trajectory."""
 
     name: str | None = _f("str")
+    file: str | None = _f("str")
+    waypoints: tuple | None = _f("tables")
+    smoothing: float | None = _f("float")
+    home: tuple[float, ...] | None = _f("floats")
+    amplitude: float | None = _f("float")
+
+    def run_spec_values(self) -> dict:
+        """The `RunSpec` fields this section sets (trajectory, waypoints, smoothing, home,
+        amplitude); waypoints as ((t, (q_1, …)), …)."""
+        out = {k: getattr(self, k) for k in ("smoothing", "home", "amplitude")
+               if getattr(self, k) is not None}
+        if self.name is not None or self.file is not None:
+            out["trajectory"] = self.file if self.file is not None else self.name
+        if self.waypoints is not None:
+            out["waypoints"] = tuple((float(w["t"]), tuple(float(x) for x in w["q"]))
+                                     for w in self.waypoints)
+        return out
 
 
 @dataclass(frozen=True)
@@ -149,54 +179,45 @@ class ControllerSection:
     coulomb_smoothing: float = _f("float", 0.01)
 
 
-@dataclass(frozen=True)
-class PlantSection:
-    """``[plant]``: what the arm really is (docs/theory.md §7; `plant_spec.PlantSpec`).
+def _plant_spec(self, n: int | None = None, base: str | None = None):
+    """The `PlantSpec` of this section (a relative URDF resolved against `base`)."""
+    from ..model.plant_spec import PlantSpec
 
-    engine (``pinocchio`` | ``mujoco``); friction: a preset (``cicese_two_link``,
-    ``panda_sigmoid``) or ``urdf``; or friction_model (terms joined by ``+``) with the
-    coefficients viscous (N·m·s/rad), coulomb (N·m), static (N·m), stribeck_velocity (rad/s),
-    coulomb_smoothing (ε, rad/s), sigmoid_amplitude, sigmoid_slope, sigmoid_offset (one value
-    or one per joint); armature (kg·m² per joint); actuator_time_constant (s per joint); urdf
-    (a plant URDF with the model's joints, relative to the experiment file).
-    """
+    coefficients = {c.name: getattr(self, c.key) for c in COEFFICIENTS.values()
+                    if getattr(self, c.key) is not None}
 
-    engine: str = _f("str", "pinocchio")
-    friction: str | None = _f("str")
-    friction_model: str | None = _f("str")
-    viscous: list | float | None = _f("number_or_floats")
-    coulomb: list | float | None = _f("number_or_floats")
-    static: list | float | None = _f("number_or_floats")
-    stribeck_velocity: list | float | None = _f("number_or_floats")
-    coulomb_smoothing: float | None = _f("float")
-    sigmoid_amplitude: list | float | None = _f("number_or_floats")
-    sigmoid_slope: list | float | None = _f("number_or_floats")
-    sigmoid_offset: list | float | None = _f("number_or_floats")
-    armature: list | float | None = _f("number_or_floats")
-    actuator_time_constant: list | float | None = _f("number_or_floats")
-    urdf: str | None = _f("str")
+    def vector(value):
+        if value is None:
+            return None
+        return tuple(value) if isinstance(value, list) else (float(value),) * (n or 1)
+    urdf = self.urdf
+    if urdf is not None and base is not None and not Path(urdf).is_absolute():
+        urdf = str(Path(base).parent / urdf)
+    return PlantSpec(engine=self.engine, friction=self.friction,
+                     friction_terms=self.friction_model, friction_coefficients=coefficients,
+                     armature=vector(self.armature),
+                     actuator_time_constant=vector(self.actuator_time_constant), urdf=urdf)
 
-    def plant_spec(self, n: int | None = None, base: str | None = None):
-        """The `PlantSpec` of this section (a relative URDF resolved against `base`)."""
-        from ..model.plant_spec import PlantSpec
 
-        coeff_names = ("viscous", "coulomb", "static", "stribeck_velocity", "sigmoid_amplitude",
-                       "sigmoid_slope", "sigmoid_offset")
-        coefficients = {k: getattr(self, k) for k in coeff_names if getattr(self, k) is not None}
-        if self.coulomb_smoothing is not None:
-            coefficients["smoothing"] = self.coulomb_smoothing
-
-        def vector(value):
-            if value is None:
-                return None
-            return tuple(value) if isinstance(value, list) else (float(value),) * (n or 1)
-        urdf = self.urdf
-        if urdf is not None and base is not None and not Path(urdf).is_absolute():
-            urdf = str(Path(base).parent / urdf)
-        return PlantSpec(engine=self.engine, friction=self.friction,
-                         friction_terms=self.friction_model, friction_coefficients=coefficients,
-                         armature=vector(self.armature),
-                         actuator_time_constant=vector(self.actuator_time_constant), urdf=urdf)
+PlantSection = dataclasses.make_dataclass(
+    "PlantSection",
+    [("engine", str, _f("str", DEFAULT_ENGINE)), ("friction", str | None, _f("str")),
+     ("friction_model", str | None, _f("str")),
+     *((c.key, list | float | None, _f("number_or_floats", doc=f"{c.symbol}, {c.unit}"))
+       for c in COEFFICIENTS.values()),
+     ("armature", list | float | None, _f("number_or_floats")),
+     ("actuator_time_constant", list | float | None, _f("number_or_floats")),
+     ("urdf", str | None, _f("str"))],
+    namespace={"plant_spec": _plant_spec, "__module__": __name__, "__doc__": (
+        "``[plant]``: what the arm really is (docs/theory.md §7; `plant_spec.PlantSpec`).\n\n"
+        "engine (``pinocchio`` | ``mujoco``); friction: a preset (``cicese_two_link``, "
+        "``panda_sigmoid``) or ``urdf``; or friction_model (terms joined by ``+``) with the "
+        "coefficients of `friction_terms.COEFFICIENTS` under their keys (one value or one per "
+        "joint); armature (kg·m² per joint); actuator_time_constant (s per joint); urdf (a "
+        "plant URDF with the model's joints, relative to the experiment file).")},
+    frozen=True)
+"""``[plant]``: the engine, friction (a preset, or terms and the coefficients of the friction
+table under their TOML keys), armature, actuator lag and plant URDF."""
 
 
 @dataclass(frozen=True)
@@ -240,7 +261,9 @@ _OFT_NAMES = ("adaptive_oft", "oft_fixed_model")
 
 _KIND_TEXT = {"str": "a string", "int": "a whole number", "float": "a number",
               "floats": "a list of numbers", "number_or_floats": "a number or a list of numbers",
-              "table": "a table"}
+              "table": "a table", "tables": "a list of tables", "strs": "a list of strings",
+              "numbers": "a table of numbers {name = number}",
+              "floats_or_numbers": "a list of numbers or a table {name = number}"}
 
 
 def _is_number(x) -> bool:
@@ -277,6 +300,22 @@ def _convert(value, kind: str, where: str):
         if not isinstance(value, dict):
             raise bad()
         return dict(value)
+    if kind == "tables":
+        if not isinstance(value, list) or not value or not all(isinstance(v, dict)
+                                                               for v in value):
+            raise bad()
+        return tuple(dict(v) for v in value)
+    if kind == "strs":
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise bad()
+        return tuple(value)
+    if kind == "numbers":
+        if not isinstance(value, dict) or not value or not all(
+                _is_number(v) and math.isfinite(v) for v in value.values()):
+            raise bad()
+        return {str(k): float(v) for k, v in value.items()}
+    if kind == "floats_or_numbers":
+        return _convert(value, "numbers" if isinstance(value, dict) else "floats", where)
     raise AssertionError(kind)
 
 
@@ -392,8 +431,9 @@ def _check_run_count(source: str, sweep_lengths: list[int], samples: int,
 def _check_sections(spec: ExperimentSpec) -> None:
     src = spec.source
     e, s, m = spec.experiment, spec.simulation, spec.monte_carlo
-    if e.seed < 0:
-        raise ConfigError(f"{src}: experiment.seed = {e.seed}: expected a whole number ≥ 0")
+    if e.seed < 0 or e.seed > MAX_SEED:
+        raise ConfigError(f"{src}: experiment.seed = {e.seed}: expected a whole number in "
+                          f"0 … 2**32 − 1 ({MAX_SEED})")
     if not _FOLDER_NAME.fullmatch(e.name) or len(e.name) > MAX_LABEL_CHARS:
         raise ConfigError(f"{src}: experiment.name = {e.name!r}: expected a plain folder name of "
                           f"at most {MAX_LABEL_CHARS} letters, digits, '_', '.', '-' (it names "
@@ -413,6 +453,7 @@ def _check_sections(spec: ExperimentSpec) -> None:
     if not 0 <= p.parameter_error_pct < 100:
         raise ConfigError(f"{src}: perturbation.parameter_error_pct = {p.parameter_error_pct}: "
                           f"expected a percentage in [0, 100)")
+    _check_trajectory(spec.trajectory, f"{src}: trajectory")
     for i, c in enumerate(spec.controllers):
         if c.model_scale is not None and c.model_scale < 0:
             raise ConfigError(f"{src}: controllers[{i}].model_scale = {c.model_scale}: "
@@ -434,38 +475,47 @@ def _check_sections(spec: ExperimentSpec) -> None:
         try:
             options = SimulationOptions(duration=s.duration, dt=min(s.dt, s.duration),
                                         sensor=sensor_model(spec.sensor, 0))
-            options.check_memory(1, 1, 1)
+            options.validated(1).check_memory(1, 1, 1)   # steps, sample period, memory
         except ConfigError as exc:
             raise exc.located(f"{src}: simulation") from None
+
+
+def _check_trajectory(section: TrajectorySection, where: str) -> None:
+    """One of name, file and waypoints; waypoints shaped {t = number, q = [numbers]};
+    smoothing ≥ 0; home and amplitude only with the home trajectory."""
+    given = [k for k in ("name", "file", "waypoints") if getattr(section, k) is not None]
+    name = section.name or ""
+    if name.lower().endswith((".csv", ".toml")) or "/" in name or "\\" in name:
+        raise ConfigError(f"{where}.name = {name!r}: a trajectory file is given as file = "
+                          f"{name!r} (relative to the experiment file)")
+    if len(given) > 1:
+        raise ConfigError(f"{where}: give one of name, file and waypoints; got {given}")
+    for i, w in enumerate(section.waypoints or ()):
+        t, q = w.get("t"), w.get("q")
+        if set(w) != {"t", "q"} or not _is_number(t) or not math.isfinite(t) \
+                or not isinstance(q, list) or not q \
+                or not all(_is_number(x) and math.isfinite(x) for x in q):
+            raise ConfigError(f"{where}.waypoints[{i}] = {w!r}: expected t = a number (s) and "
+                              f"q = a list of numbers (rad, one per joint)")
+    if section.smoothing is not None and section.smoothing < 0:
+        raise ConfigError(f"{where}.smoothing = {section.smoothing}: expected a knot spacing "
+                          f"≥ 0 s (0 interpolates every sample)")
+    if section.smoothing is not None and not (section.file or section.waypoints):
+        raise ConfigError(f"{where}.smoothing: applies to a file or waypoints only")
+    if section.amplitude is not None and section.amplitude <= 0:
+        raise ConfigError(f"{where}.amplitude = {section.amplitude}: expected a number > 0 (rad)")
+    for key in ("home", "amplitude"):
+        if getattr(section, key) is not None and (section.file or section.waypoints
+                                                  or section.name not in (None, "home")):
+            raise ConfigError(f"{where}.{key}: applies to the 'home' trajectory only")
 
 
 def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check an experiment file (TOML)."""
     path = Path(path)
     data = read_toml(path, "experiment file")
-    _resolve_robot_paths(data, path.parent)
-    _resolve_preset_paths(data, path.parent)
+    resolve_relative_paths(data, path.parent)
     return parse_experiment(data, str(path))
-
-
-def _resolve_preset_paths(data: dict, base: Path) -> None:
-    """Make relative ``[[controllers]] preset_file`` paths relative to `base` (the file's
-    folder)."""
-    for table in data.get("controllers") or []:
-        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
-            path = Path(table["preset_file"]).expanduser()
-            table["preset_file"] = str(path if path.is_absolute() else (base / path).resolve())
-
-
-def _resolve_robot_paths(data: dict, base: Path) -> None:
-    """Make relative URDF paths in ``[robot] name`` (and its sweep) relative to `base`."""
-    robot = data.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("name"), str):
-        robot["name"] = resolve_robot_name(robot["name"], base)
-    sweep = data.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("robot.name"), list):
-        sweep["robot.name"] = [resolve_robot_name(v, base) if isinstance(v, str) else v
-                               for v in sweep["robot.name"]]
 
 
 # --- sweep points -----------------------------------------------------------------------------
@@ -578,11 +628,18 @@ def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
         document = _substituted(spec, point)
         point_spec = _apply_point(spec, point)
         name = point_spec.robot.name
-        if name not in inputs:
-            inputs[name] = run_inputs(name)
+        key = repr((name, point_spec.robot.package_dirs))
+        if key not in inputs:
+            inputs[key] = run_inputs(name, point_spec.robot.package_dirs)
         presets = {c.preset_file: preset_file_digest(c.preset_file)
                    for c in point_spec.controllers if c.preset_file is not None}
-        point_inputs = {**inputs[name], "preset_files": presets} if presets else inputs[name]
+        point_inputs = {**inputs[key], "preset_files": presets} if presets else inputs[key]
+        if point_spec.trajectory.file is not None:     # the samples decide the run too
+            point_inputs = {**point_inputs, "trajectory_files":
+                            trajectory_file_digests(point_spec.trajectory.file)}
+        plant_urdf = point_spec.plant.plant_spec(base=spec.source).urdf
+        if plant_urdf is not None:
+            point_inputs = {**point_inputs, "plant_urdf_digest": plant_urdf_digest(plant_urdf)}
         for s in range(n_s):
             seed = child_seed(spec.experiment.seed, s)
             for c, ctrl in enumerate(point_spec.controllers):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from ..errors import ConfigError
 from ..model.robot import Robot
@@ -15,9 +14,11 @@ from .base import Regressor, _as_batch
 
 
 def full_regressor(robot: Robot, q, v, a) -> np.ndarray:
-    """Pinocchio's joint-torque regressor Y_full (n × 10·bodies) with Y_full π = RNEA − armature·a."""
-    return pin.computeJointTorqueRegressor(robot.model, robot.data, np.asarray(q, float),
-                                           np.asarray(v, float), np.asarray(a, float)).copy()
+    """Pinocchio's joint-torque regressor Y_full (n × 10·bodies) with Y_full π = RNEA − armature·a
+    (always 2-D: Pinocchio returns a one-joint arm's single row as a vector)."""
+    y = pin.computeJointTorqueRegressor(robot.model, robot.data, np.asarray(q, float),
+                                        np.asarray(v, float), np.asarray(a, float))
+    return np.array(y, dtype=float).reshape(robot.nv, -1)
 
 
 def random_states(robot: Robot, count: int, rng: np.random.Generator):
@@ -62,12 +63,17 @@ class BaseParameterRegressor(Regressor):
         rng = np.random.default_rng(seed)
         stacked = np.vstack([self._full(q, v, a)
                              for q, v, a in random_states(self.robot, samples, rng)])
+        import scipy.linalg       # here: a two-link run never needs scipy (≈ 0.3 s to import)
+
         r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
         diag = np.abs(np.diag(r))
         rank = int(np.sum(diag > rank_tol * diag[0]))
         self.rank_tol = rank_tol
         self.rank_gap = (float(diag[rank - 1] / diag[0]),
                          float(diag[rank] / diag[0]) if rank < diag.size else 0.0)
+        # |R_rr| of the first column treated as dependent: every dependent column of the stacked
+        # regressor lies within this 2-norm of the span of the base columns (pivoted QR).
+        self.dropped_pivot = float(diag[rank]) if rank < diag.size else 0.0
         self.independent = np.sort(perm[:rank])
         order = np.argsort(perm[:rank])            # keep the base columns in π order
         r1, r2 = r[:rank, :rank], r[:rank, rank:]
@@ -122,9 +128,10 @@ class BaseParameterRegressor(Regressor):
                 out[k] = self._y(q[k], v[k], a[k])
         else:                      # hot path of the reference precompute: no temporaries
             model, data, cols = self.robot.model, self.robot.data, self.independent
-            regressor = pin.computeJointTorqueRegressor
-            for k in range(q.shape[0]):
-                np.take(regressor(model, data, q[k], v[k], a[k]), cols, axis=1, out=out[k])
+            regressor, n = pin.computeJointTorqueRegressor, self.num_joints
+            for k in range(q.shape[0]):        # reshape: a one-joint arm's row comes as a vector
+                np.take(regressor(model, data, q[k], v[k], a[k]).reshape(n, -1), cols, axis=1,
+                        out=out[k])
         return out[0] if single else out
 
     def _along_trajectory(self, trajectory, t) -> tuple[np.ndarray, np.ndarray]:

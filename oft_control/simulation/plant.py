@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError, format_vector
+from ..model.engines import DEFAULT_ENGINE
 from ..model.robot import Robot
 
 
@@ -63,6 +64,24 @@ class PinocchioPlant:
         """τ_max per joint, N·m."""
         return self.robot.effort_limit
 
+    def check_lag_step(self, dt: float) -> None:
+        """Refuse an actuator lag shorter than the RK4 step `dt` (s): RK4 integrates
+        T_a τ̇_a = sat(τ_cmd) − τ_a stably and without overshoot only for dt/T_a up to ≈ 2.8,
+        and a lag shorter than a step is not resolved anyway. The rule: T_a ≥ dt on every
+        joint, or no lag at all (the applied torque is then sat(τ_cmd))."""
+        if not self.has_lag:
+            return
+        short = np.flatnonzero(self.actuator_time_constant < dt * (1 - 1e-9))
+        if short.size:
+            names = self.robot.joint_names
+            detail = ", ".join(f"{names[i]} {self.actuator_time_constant[i]:g} s" for i in short)
+            raise ConfigError(f"actuator lag T_a shorter than the RK4 step dt = {dt:g} s "
+                              f"({detail}): the lag cannot be integrated at that step; give "
+                              f"T_a ≥ {dt:g} s, a smaller dt, or no lag (then the applied "
+                              f"torque is sat(τ_cmd))",
+                              value=self.actuator_time_constant[short].tolist(),
+                              valid=f">= {dt:g}")
+
     def lag_rate(self, tau_saturated: np.ndarray, tau_applied: np.ndarray) -> np.ndarray:
         """τ̇_a = (sat(τ_cmd) − τ_a) / T_a, N·m/s."""
         return (tau_saturated - tau_applied) / self.actuator_time_constant
@@ -94,7 +113,7 @@ class PinocchioPlant:
 
     def describe(self) -> dict:
         """JSON-ready description stored in a result's ``config["plant"]``."""
-        return {"engine": "pinocchio", "robot": self.robot.name,
+        return {"engine": DEFAULT_ENGINE, "robot": self.robot.name,
                 "urdf": str(self.robot.urdf_path) if self.robot.urdf_path else None,
                 "armature": np.asarray(self.robot.model.armature, float).tolist(),
                 "friction": None if self.friction is None else self.friction.to_dict(),
@@ -120,7 +139,9 @@ def build_plant(spec, robot: Robot) -> PinocchioPlant:
     body = robot
     if spec.urdf is not None:
         from ..model.catalog import load_robot
-        body = load_robot(spec.urdf, effort_limit=robot.effort_limit)
+        body = load_robot(spec.urdf, effort_limit=robot.effort_limit,
+                          package_dirs=robot.package_dirs,
+                          lock_joints=dict(robot.locked_joints) or None)
         if body.joint_names != robot.joint_names:
             raise ConfigError(f"plant URDF {spec.urdf!r} has joints {body.joint_names}; the "
                               f"model {robot.name} has {robot.joint_names} (they must match, "

@@ -152,6 +152,7 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
     options = (options or SimulationOptions()).validated(robot.nv)
     check_compatible(robot, controller)
     check_step(controller, options)
+    plant.check_lag_step(options.effective_dt)
     options.check_memory(robot.nv, controller.state_size, _num_parameters(controller))
     plan = make_plan(robot, controller, options)
     q, v, z = initial_conditions(plan, [controller], [options])
@@ -230,7 +231,9 @@ def result_config(plan: Plan, raw: RawRun, plant: PinocchioPlant, controller: Co
     return {
         "robot": {"name": robot.name, "urdf": str(robot.urdf_path) if robot.urdf_path else None,
                   "files_digest": robot_files_digest(robot.urdf_path, robot.package_dirs),
-                  "torque_limit_Nm": plan.limit.tolist(), "joint_names": robot.joint_names},
+                  "torque_limit_Nm": plan.limit.tolist(), "joint_names": robot.joint_names,
+                  "package_dirs": [str(d) for d in robot.package_dirs],
+                  "locked_joints": dict(robot.locked_joints)},
         "plant": plant.describe(),
         "oft_control_version": package_version(),
         "trajectory": controller.trajectory.to_dict(),
