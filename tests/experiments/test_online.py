@@ -3,6 +3,8 @@ plant through `OnlineController.step` reproduces the sampled-data simulator (``o
 --sample-rate 1000 --encoder-counts 65536``), bad ticks and readings are refused or held,
 snapshot/restore repeats the ticks, and the recorder round-trips through `load_result`."""
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -90,11 +92,16 @@ def test_noise_delay_and_substeps_follow_the_simulator():
     assert np.abs(q - sim.q[::m]).max() <= 1e-12
 
 
+WAYPOINTS = str(Path(__file__).resolve().parents[2] / "examples/trajectories/two_link_waypoints.toml")
+
+
 @pytest.mark.parametrize("change", [{"adapt_friction": "viscous+coulomb"},
-                                    {"controller": "oft_fixed_model", "q0_offset": (0.01, 0.02)}])
-def test_friction_columns_and_the_fixed_model_follow_the_simulator(change):
-    """The adaptive law with friction columns (`FrictionAwareRegressor.along_trajectory_at`) and
-    the fixed-model OFT (the kernel's non-adaptive branch): max |q_loop − q_sim| ≤ 1e-12 rad."""
+                                    {"controller": "oft_fixed_model", "q0_offset": (0.01, 0.02)},
+                                    {"trajectory": WAYPOINTS}])
+def test_friction_columns_fixed_model_and_a_user_trajectory_follow_the_simulator(change):
+    """The adaptive law with friction columns (`FrictionAwareRegressor.along_trajectory_at`),
+    the fixed-model OFT (the kernel's non-adaptive branch) and a user's waypoint trajectory
+    (a B-spline): max |q_loop − q_sim| ≤ 1e-12 rad."""
     spec = RunSpec(duration=0.5, sensor=ENCODER, **change)
     sim = simulate_built(build_run(spec))
     q, _, m = user_loop(spec, OnlineController.from_spec(spec, emulate_sensor=True))
