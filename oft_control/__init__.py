@@ -42,6 +42,9 @@ _EXPORTS = {
     "parse_experiment": "experiments.spec", "run_experiment": "experiments.runner",
     "OnlineController": "experiments.online", "OnlineRecorder": "experiments.online_record",
     "TickError": "experiments.online",
+    # identification
+    **{name: "identification" for name in (
+        "identify", "IdentifyOptions", "read_log", "design_excitation", "FourierTrajectory")},
     # diagnostics
     "CheckReport": "diagnostics", "check_robot": "diagnostics",
     # errors
