@@ -40,6 +40,8 @@ _EXPORTS = {
     "RunSpec": "experiments.run_spec", "build_run": "experiments.run_spec",
     "run": "experiments.run_spec", "load_experiment": "experiments.spec",
     "parse_experiment": "experiments.spec", "run_experiment": "experiments.runner",
+    "OnlineController": "experiments.online", "OnlineRecorder": "experiments.online_record",
+    "TickError": "experiments.online",
     # identification
     **{name: "identification" for name in (
         "identify", "IdentifyOptions", "read_log", "design_excitation", "FourierTrajectory")},
