@@ -15,6 +15,7 @@ any object with ``torque(v) -> τ_f`` (N·m, vectorised over leading axes) and `
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -139,9 +140,15 @@ def build_plant(spec, robot: Robot) -> PinocchioPlant:
     body = robot
     if spec.urdf is not None:
         from ..model.catalog import load_robot
+        from ..model.urdf import read_urdf
+
+        # the model's locks, for the joints the plant file has (an identified URDF may have
+        # welded the locked fingers already)
+        joints = read_urdf(Path(spec.urdf), tuple(robot.package_dirs), warn=False).joint_types
+        locks = {j: v for j, v in robot.locked_joints.items()
+                 if joints.get(j, "fixed") != "fixed"}
         body = load_robot(spec.urdf, effort_limit=robot.effort_limit,
-                          package_dirs=robot.package_dirs,
-                          lock_joints=dict(robot.locked_joints) or None)
+                          package_dirs=robot.package_dirs, lock_joints=locks or None)
         if body.joint_names != robot.joint_names:
             raise ConfigError(f"plant URDF {spec.urdf!r} has joints {body.joint_names}; the "
                               f"model {robot.name} has {robot.joint_names} (they must match, "

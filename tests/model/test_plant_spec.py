@@ -55,3 +55,21 @@ def test_mujoco_refuses_what_it_cannot_represent():
     with pytest.raises(ConfigError, match="no actuator lag"):
         build_run(RunSpec(duration=0.01, sensor=sampled,
                           plant=PlantSpec(engine="mujoco", actuator_time_constant=(0.01,))))
+
+
+def test_a_plant_urdf_with_the_locked_joint_welded_takes_the_models_other_locks(tmp_path):
+    """The model locks joint2 (a one-joint arm); a plant URDF in which joint2 is already a
+    fixed joint (as `oft identify` writes it) is built without trying to lock it again, and
+    has the model's one joint."""
+    from oft_control.model.catalog import URDF_DIR, load_robot
+    from oft_control.simulation.plant import build_plant
+
+    text = (URDF_DIR / "two_link.urdf").read_text()
+    start = text.index('<joint name="joint2"')
+    head, rest = text[:start], text[start:]
+    rest = rest.replace('type="revolute"', 'type="fixed"', 1)
+    welded = tmp_path / "welded.urdf"
+    welded.write_text(head + rest)
+    robot = load_robot("two_link", lock_joints={"joint2": 0.0})
+    plant = build_plant(PlantSpec(urdf=str(welded)), robot)
+    assert plant.robot.joint_names == robot.joint_names == ["joint1"]
