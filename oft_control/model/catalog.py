@@ -143,7 +143,7 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
     from .urdf import (_one_line, captured_stderr, check_finite_limits, first_error_line,
                             read_urdf)
 
-    info = read_urdf(Path(path), tuple(Path(d) for d in package_dirs))
+    info = read_urdf(Path(path), tuple(Path(d) for d in package_dirs), use_cache=True)
     name = name or info.path.stem
     with captured_stderr() as err:
         try:

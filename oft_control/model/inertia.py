@@ -60,8 +60,33 @@ def inertial_problems(robot: "Robot", urdf_links: dict | None = None) -> list[st
     must have positive mass and a physical inertia. `urdf_links` are yourdfpy links by name
     (checked when given).
     """
-    problems: list[str] = []
+    problems = urdf_link_problems(urdf_links)
     links_of = body_links(robot)
+    for j in range(1, robot.model.njoints):
+        inertia = robot.model.inertias[j]
+        names = links_of.get(j) or [robot.model.names[j]]
+        label = f"link {names[0]!r} (moved by joint {robot.model.names[j]!r})"
+        if any(p.startswith(f"link {n!r}") for p in problems for n in names):
+            continue          # already reported at URDF level
+        lever = np.asarray(inertia.lever, float)
+        if not (np.isfinite(inertia.mass) and np.all(np.isfinite(lever))):
+            problems.append(f"{label}: mass {format_number(inertia.mass)} kg and centre of mass "
+                            f"must be finite")
+            continue
+        if not inertia.mass > 0:
+            problems.append(f"{label}: mass {format_number(inertia.mass)} kg must be > 0 "
+                            f"(a moving link needs mass)")
+            continue
+        issue = _principal_problem(label, np.array(inertia.inertia))
+        if issue:
+            problems.append(issue)
+    return problems
+
+
+def urdf_link_problems(urdf_links: dict | None) -> list[str]:
+    """The URDF-level part of `inertial_problems`: a message for each yourdfpy link (by name)
+    whose declared mass (kg), centre of mass (m) or inertia (kg·m²) is not physical."""
+    problems: list[str] = []
     for link_name, link in (urdf_links or {}).items():
         inertial = link.inertial
         if inertial is None or inertial.mass is None:
@@ -84,24 +109,6 @@ def inertial_problems(robot: "Robot", urdf_links: dict | None = None) -> list[st
                 problems.append(f"{label}: mass 0 kg with a non-zero inertia")
             continue
         issue = _principal_problem(label, inertia, point_mass_ok=True)
-        if issue:
-            problems.append(issue)
-    for j in range(1, robot.model.njoints):
-        inertia = robot.model.inertias[j]
-        names = links_of.get(j) or [robot.model.names[j]]
-        label = f"link {names[0]!r} (moved by joint {robot.model.names[j]!r})"
-        if any(p.startswith(f"link {n!r}") for p in problems for n in names):
-            continue          # already reported at URDF level
-        lever = np.asarray(inertia.lever, float)
-        if not (np.isfinite(inertia.mass) and np.all(np.isfinite(lever))):
-            problems.append(f"{label}: mass {format_number(inertia.mass)} kg and centre of mass "
-                            f"must be finite")
-            continue
-        if not inertia.mass > 0:
-            problems.append(f"{label}: mass {format_number(inertia.mass)} kg must be > 0 "
-                            f"(a moving link needs mass)")
-            continue
-        issue = _principal_problem(label, np.array(inertia.inertia))
         if issue:
             problems.append(issue)
     return problems

@@ -155,13 +155,17 @@ def resolve_mesh(uri: str, urdf_path: Path, search: list[Path],
     return (candidate, None) if candidate.is_file() else (None, None)
 
 
-def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True) -> UrdfInfo:
+def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True,
+              use_cache: bool = False) -> UrdfInfo:
     """Parse and validate a URDF file; raise `RobotLoadError` with one clear line if it is bad.
 
     Meshes that are not found are listed in `UrdfInfo.missing_meshes` and, with `warn`,
-    logged as one warning (the dynamics do not need them)."""
+    logged as one warning (the dynamics do not need them). With `use_cache`, the yourdfpy
+    checks of a file whose bytes passed them before are skipped (`model.urdf_cache`; its
+    `UrdfInfo.links` is then empty: the URDF-level inertia check found nothing)."""
     from lxml import etree
-    import yourdfpy
+
+    from .urdf_cache import load_verdict, store_verdict, verdict_key
 
     path = Path(path)
     data = _read_bytes(path)
@@ -178,6 +182,50 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True
         raise _fail(path, f"the root element is <{root.tag}>; a URDF starts with <robot>")
 
     _check_elements(path, root)
+    key = verdict_key(data) if use_cache else None
+    verdict = load_verdict(key) if key is not None else None
+    if verdict is None:
+        links, joint_types, meshes = _yourdfpy_checks(path, data)
+        if key is not None:
+            from .inertia import urdf_link_problems
+            if not urdf_link_problems(links):
+                store_verdict(key, joint_types, meshes)
+    else:
+        links, joint_types = {}, verdict["joint_types"]
+        meshes = [tuple(m) for m in verdict["meshes"]]
+
+    search = package_search_dirs(path, package_dirs)
+    declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
+    found_dirs: list[Path] = [Path(d) for d in package_dirs]
+    missing_meshes: list[str] = []
+    for link_name, kind, filename in meshes:
+        file, pkg_dir = resolve_mesh(filename, path, search, declared)
+        if file is None:
+            missing_meshes.append(f"link {link_name!r}: {kind} mesh {filename!r}")
+        if pkg_dir is not None and pkg_dir not in found_dirs:
+            found_dirs.append(pkg_dir)
+    if missing_meshes and warn:
+        more = f" (and {len(missing_meshes) - 3} more)" if len(missing_meshes) > 3 else ""
+        log.warning("%s: %s not found (searched %s…; give the package folder with "
+                    "--package-dir DIR or package_dirs=); meshes are not needed for the "
+                    "dynamics: the animation draws a placeholder", path,
+                    "; ".join(missing_meshes[:3]) + more, [str(d) for d in search[:4]])
+
+    mimics = mimic_joints(root)
+    continuous, unusable = _normalise(root)
+    xml = etree.tostring(root, encoding="unicode")
+    missing = [name for name, what in unusable.items() if what == "missing"]
+    return UrdfInfo(path.resolve(), xml, links, joint_types, continuous,
+                    missing, tuple(found_dirs) or (path.resolve().parent,), unusable, mimics,
+                    missing_meshes)
+
+
+def _yourdfpy_checks(path: Path, data: bytes) -> tuple[dict, dict[str, str],
+                                                       list[tuple[str, str, str]]]:
+    """The yourdfpy part of `read_urdf`: (links by name, joint types by name, the (link,
+    visual|collision, file name) of every mesh); `RobotLoadError` when the file is bad."""
+    import yourdfpy
+
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False,
@@ -240,36 +288,14 @@ def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True
             raise _fail(path, f"joint {j.name!r}: axis ({axis}) is zero; a {j.type} joint "
                               f"needs a non-zero axis")
 
-    search = package_search_dirs(path, package_dirs)
-    declared = tuple(Path(d) for d in package_dirs) + tuple(ros_package_path())
-    found_dirs: list[Path] = [Path(d) for d in package_dirs]
-    missing_meshes: list[str] = []
+    meshes: list[tuple[str, str, str]] = []
     for link in urdf.robot.links:
         for kind, elements in (("visual", link.visuals), ("collision", link.collisions)):
             for element in elements:
                 mesh = element.geometry.mesh if element.geometry is not None else None
-                if mesh is None:
-                    continue
-                file, pkg_dir = resolve_mesh(mesh.filename, path, search, declared)
-                if file is None:
-                    missing_meshes.append(f"link {link.name!r}: {kind} mesh "
-                                          f"{mesh.filename!r}")
-                if pkg_dir is not None and pkg_dir not in found_dirs:
-                    found_dirs.append(pkg_dir)
-    if missing_meshes and warn:
-        more = f" (and {len(missing_meshes) - 3} more)" if len(missing_meshes) > 3 else ""
-        log.warning("%s: %s not found (searched %s…; give the package folder with "
-                    "--package-dir DIR or package_dirs=); meshes are not needed for the "
-                    "dynamics: the animation draws a placeholder", path,
-                    "; ".join(missing_meshes[:3]) + more, [str(d) for d in search[:4]])
-
-    mimics = mimic_joints(root)
-    continuous, unusable = _normalise(root)
-    xml = etree.tostring(root, encoding="unicode")
-    missing = [name for name, what in unusable.items() if what == "missing"]
-    return UrdfInfo(path.resolve(), xml, links, {j.name: j.type for j in joints}, continuous,
-                    missing, tuple(found_dirs) or (path.resolve().parent,), unusable, mimics,
-                    missing_meshes)
+                if mesh is not None:
+                    meshes.append((link.name, kind, mesh.filename))
+    return links, {j.name: j.type for j in joints}, meshes
 
 
 def _read_bytes(path: Path) -> bytes:
