@@ -10,10 +10,8 @@ stale; only passing verdicts without any URDF-level inertia problem are stored, 
 error message is still produced by the full check. Mesh files are resolved afresh every run
 (they live outside the URDF's bytes).
 
-The cache lives in ``$OFT_CACHE_DIR`` (an empty value switches it off), else
-``$XDG_CACHE_HOME/oft_control`` or ``~/.cache/oft_control``. Entries are written to a
-temporary file and renamed into place, so concurrent runs read a whole entry or none; an
-unreadable or malformed entry counts as absent, and an unwritable cache is skipped.
+The folder and the atomic writes are `model.disk_cache`'s; an unreadable or malformed entry
+counts as absent.
 """
 
 from __future__ import annotations
@@ -21,25 +19,13 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import logging
-import os
-import tempfile
 from pathlib import Path
 
-log = logging.getLogger(__name__)
+from .disk_cache import entry_path, write_entry
 
 VERDICT_SOURCES = ("urdf.py", "inertia.py", "urdf_cache.py")
 """Files of `oft_control.model` whose code decides a verdict (part of every key)."""
 FORMAT = "oft_control.urdf_verdict/1"
-
-
-def cache_root() -> Path | None:
-    """The cache folder (not created here), or None when ``OFT_CACHE_DIR`` is set empty."""
-    custom = os.environ.get("OFT_CACHE_DIR")
-    if custom is not None:
-        return Path(custom) if custom.strip() else None
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "oft_control"
 
 
 @functools.cache
@@ -64,8 +50,7 @@ def verdict_key(data: bytes) -> str:
 
 
 def _entry(key: str) -> Path | None:
-    root = cache_root()
-    return None if root is None else root / "urdf" / f"{key}.json"
+    return entry_path("urdf", f"{key}.json")
 
 
 def load_verdict(key: str) -> dict | None:
@@ -96,14 +81,4 @@ def store_verdict(key: str, joint_types: dict[str, str], meshes: list[tuple[str,
         return
     document = {"format": FORMAT, "key": key, "joint_types": dict(joint_types),
                 "meshes": [list(m) for m in meshes]}
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{key[:16]}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(document, f)
-        os.replace(tmp, path)
-    except OSError as exc:
-        log.debug("URDF verdict cache not written (%s): %s", path, exc)
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+    write_entry(path, json.dumps(document).encode("utf-8"))

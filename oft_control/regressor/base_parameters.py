@@ -4,6 +4,10 @@ for any URDF arm (docs/theory.md §2); Ẏ exact in q̈ and q̇, a central diffe
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import io
+import zipfile
 
 import numpy as np
 import pinocchio as pin
@@ -29,6 +33,77 @@ def random_states(robot: Robot, count: int, rng: np.random.Generator):
     for _ in range(count):
         q = rng.uniform(lo, hi)
         yield q, rng.uniform(-3, 3, robot.nv), rng.uniform(-3, 3, robot.nv)
+
+
+def base_decomposition(stacked: np.ndarray, rank_tol: float):
+    """(independent, dependent, β, rank gap, dropped pivot, cond(R₁)) of the pivoted QR of the
+    stacked full regressor (see `BaseParameterRegressor`).
+
+    Kept in the disk cache (`model.disk_cache`) under the SHA-256 of the matrix's bytes, the
+    tolerance, this file and the numpy/scipy versions: the same arm gets the same answer
+    without importing scipy (≈ 0.3–0.6 s); any other matrix is decomposed afresh."""
+    from ..model.disk_cache import entry_path, write_entry
+
+    key = hashlib.sha256(_code_key().encode() + repr((stacked.shape, rank_tol)).encode()
+                         + np.ascontiguousarray(stacked, dtype=float).tobytes()).hexdigest()
+    path = entry_path("base_parameters", f"{key}.npz")
+    cached = _read_decomposition(path, stacked.shape[1])
+    if cached is not None:
+        return cached
+    import scipy.linalg       # here: a two-link run never needs scipy (≈ 0.3 s to import)
+
+    r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
+    diag = np.abs(np.diag(r))
+    rank = int(np.sum(diag > rank_tol * diag[0]))
+    rank_gap = (float(diag[rank - 1] / diag[0]),
+                float(diag[rank] / diag[0]) if rank < diag.size else 0.0)
+    # |R_rr| of the first column treated as dependent: every dependent column of the stacked
+    # regressor lies within this 2-norm of the span of the base columns (pivoted QR).
+    dropped_pivot = float(diag[rank]) if rank < diag.size else 0.0
+    independent = np.sort(perm[:rank])
+    order = np.argsort(perm[:rank])            # keep the base columns in π order
+    r1, r2 = r[:rank, :rank], r[:rank, rank:]
+    beta = scipy.linalg.solve_triangular(r1, r2)          # (rank, n_full - rank)
+    dependent = perm[rank:]
+    # cond(Y_stacked[:, base columns]) = cond(R1): column order does not change singular values.
+    condition_number = float(np.linalg.cond(r1))
+    out = (independent, dependent, beta[order], rank_gap, dropped_pivot, condition_number)
+    if path is not None:
+        buf = io.BytesIO()
+        np.savez(buf, independent=independent, dependent=dependent, beta=out[2],
+                 scalars=np.array([*rank_gap, dropped_pivot, condition_number]))
+        write_entry(path, buf.getvalue())
+    return out
+
+
+@functools.cache
+def _code_key() -> str:
+    """This file's SHA-256 and the numpy and scipy versions (part of every cache key)."""
+    from importlib.metadata import version
+    from pathlib import Path
+
+    return (hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+            + f"/numpy {np.__version__}/scipy {version('scipy')}")
+
+
+def _read_decomposition(path, n_full: int):
+    """A cached `base_decomposition` (None when absent, unreadable or inconsistent)."""
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            ind, dep, beta, scalars = (np.array(npz[k]) for k in
+                                       ("independent", "dependent", "beta", "scalars"))
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+        return None
+    rank = ind.size
+    if not (ind.ndim == dep.ndim == 1 and ind.dtype.kind == dep.dtype.kind == "i"
+            and rank + dep.size == n_full and beta.shape == (rank, n_full - rank)
+            and scalars.shape == (4,) and rank > 0
+            and np.array_equal(np.sort(np.concatenate([ind, dep])), np.arange(n_full))):
+        return None
+    return ind, dep, beta, (float(scalars[0]), float(scalars[1])), float(scalars[2]), \
+        float(scalars[3])
 
 
 class BaseParameterRegressor(Regressor):
@@ -63,25 +138,9 @@ class BaseParameterRegressor(Regressor):
         rng = np.random.default_rng(seed)
         stacked = np.vstack([self._full(q, v, a)
                              for q, v, a in random_states(self.robot, samples, rng)])
-        import scipy.linalg       # here: a two-link run never needs scipy (≈ 0.3 s to import)
-
-        r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
-        diag = np.abs(np.diag(r))
-        rank = int(np.sum(diag > rank_tol * diag[0]))
+        (self.independent, self.dependent, self.beta, self.rank_gap, self.dropped_pivot,
+         self.condition_number) = base_decomposition(stacked, rank_tol)
         self.rank_tol = rank_tol
-        self.rank_gap = (float(diag[rank - 1] / diag[0]),
-                         float(diag[rank] / diag[0]) if rank < diag.size else 0.0)
-        # |R_rr| of the first column treated as dependent: every dependent column of the stacked
-        # regressor lies within this 2-norm of the span of the base columns (pivoted QR).
-        self.dropped_pivot = float(diag[rank]) if rank < diag.size else 0.0
-        self.independent = np.sort(perm[:rank])
-        order = np.argsort(perm[:rank])            # keep the base columns in π order
-        r1, r2 = r[:rank, :rank], r[:rank, rank:]
-        beta = scipy.linalg.solve_triangular(r1, r2)          # (rank, n_full - rank)
-        self.dependent = perm[rank:]
-        self.beta = beta[order]
-        # cond(Y_stacked[:, base columns]) = cond(R1): column order does not change singular values.
-        self.condition_number = float(np.linalg.cond(r1))
         body_fields = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"]
         bodies = list(robot.model.names)[1:]
         full_names = ([f"{bodies[i // 10]}.{body_fields[i % 10]}" for i in range(10 * len(bodies))]

@@ -226,7 +226,9 @@ def save_result(result: SimResult, folder: Path, figures=None, overwrite: bool =
     try:
         arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
         buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
+        # stored, not deflated: float logs deflate by ≈ 16 % only, at ≈ 25× the time of
+        # writing them (0.18 vs 0.007 s CPU for a two-link 20 s run)
+        np.savez(buf, **arrays)
         npz = buf.getvalue()
         files = {}                      # name → digest and size of what was written (manifest)
 
