@@ -161,6 +161,49 @@ def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3,
             "ok": batch.status.count("ok"), "median_final_error_rad": float(np.nanmedian(final))}
 
 
+COMMAND_STAGES = ("build", "simulation", "saving")
+"""The stages ``oft run`` prints in its "wall time" line (s), in order."""
+
+
+def bench_command(robot: str, duration: float, reps: int, plant: str | None = None) -> dict:
+    """The whole command a user waits for: ``oft run --robot ROBOT --no-plots`` (``--plant
+    PLANT --sample-rate 1000`` if given: the plant rows' 1 kHz) in a fresh process, `reps` times; medians of the process's wall time
+    and CPU time (user + sys, s) and of the stages it prints, with ``startup_s`` = process
+    wall − the printed wall (interpreter start, imports, exit)."""
+    import re
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    line = re.compile(r"wall time\s+([\d.]+) s for .*\(build ([\d.]+), simulation ([\d.]+), "
+                      r"saving ([\d.]+) s\)")
+    walls, cpus, rows = [], [], []
+    with tempfile.TemporaryDirectory(prefix="oft-bench-") as tmp:
+        for k in range(reps):
+            argv = [sys.executable, "-m", "oft_control.cli", "run", "--robot", robot,
+                    "--duration", f"{duration:g}", "--no-plots", "--out", f"{tmp}/run{k}"]
+            argv += ["--plant", plant, "--sample-rate", "1000"] if plant else []
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp)
+            walls.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+            found = line.search(proc.stdout)
+            if proc.returncode not in (0, 1) or found is None:
+                raise ConfigError(f"oft bench: {' '.join(argv[2:])} failed (exit "
+                                  f"{proc.returncode}): {proc.stderr.strip()[-300:]}")
+            rows.append([float(x) for x in found.groups()])
+    printed = [_median([r[0] for r in rows])] + [_median([r[i] for r in rows]) for i in (1, 2, 3)]
+    wall = _median(walls)
+    return {"command": f"oft run --robot {robot} --no-plots" + (
+                f" --plant {plant} --sample-rate 1000" if plant else ""),
+            "command_wall_s": wall, "command_cpu_s": _median(cpus), "command_rtf": duration / wall,
+            "startup_s": _median([w - r[0] for w, r in zip(walls, rows)]),
+            **{f"{name}_s": v for name, v in zip(COMMAND_STAGES, printed[1:])}}
+
+
 def two_link_closed_form(theta: np.ndarray, g: float = 9.81):
     """(M, C·v + g) of docs/theory.md §1 for θ (the plant of the solve_ivp reference)."""
     t1, t2, t3, t4, t5 = theta
@@ -228,21 +271,33 @@ def bench_solve_ivp(duration: float, dt: float = 1e-3, rtol: float = 1e-7,
     }
 
 
+def _command_cells(c: dict | None) -> str:
+    """The two whole-command cells of a bench row ("–" when not measured)."""
+    if not c:
+        return "– | –"
+    return (f"{c['command_wall_s']:.2f}, {c['command_cpu_s']:.2f}, {c['command_rtf']:.0f}× | "
+            f"{c['startup_s']:.2f}, {c['build_s']:.2f}, {c['simulation_s']:.2f}, "
+            f"{c['saving_s']:.2f}")
+
+
 def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: str) -> str:
     """The benchmark table as Markdown."""
     out = [f"machine: {os.cpu_count()} CPUs, load average at start {load}", ""]
     dur = rows[0]["duration_s"] if rows else 20.0
     out.append(f"| robot | n | p | backend | wall {dur:g} s run (s) | real-time factor | loop only (s) "
                "| µs / eval | ABA µs/call (share) | kernel µs/eval | Y_d, Ẏ_d precompute (s) "
-               "| numpy backend: wall (s), evaluate() µs | final error (rad) |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+               "| numpy backend: wall (s), evaluate() µs | final error (rad) "
+               "| whole `oft run --no-plots`: wall (s), CPU (s), real-time factor "
+               "| its stages: start-up + imports, build, simulation, saving (s) |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         out.append(
             f"| {r['robot']} | {r['n']} | {r['p']} | {r['backend']} | {r['wall_s']:.3f} | "
             f"{r['rtf']:.0f}× | {r['loop_s']:.3f} ({r['rtf_loop']:.0f}×) | {r['us_per_eval']:.2f} | "
             f"{r['aba_us']:.2f} ({100 * r['aba_share']:.0f} %) | {r['kernel_us']:.2f} | "
             f"{r['reference_s']:.3f} | {r['numpy_backend_wall_s']:.2f}, "
-            f"{r['numpy_evaluate_us']:.1f} | {r['final_error_rad']:.2e} |")
+            f"{r['numpy_evaluate_us']:.1f} | {r['final_error_rad']:.2e} | "
+            f"{_command_cells(r.get('whole_command'))} |")
     if batch:
         out += ["", f"batched: {batch['size']} {batch['robot']} runs × {batch['duration_s']:g} s "
                     f"({batch['backend']}, {batch['workers']} process(es) × {batch['threads']} ABA "
@@ -266,8 +321,9 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
               batch_size: int = 1000, batch_duration: float = 20.0, threads: int | None = None,
               ivp: bool = True, numpy_duration: float = 2.0, log=print,
               workers: int | None = None, ivp_duration: float | None = None,
-              plants: bool = True, batch_robot: str = "two_link") -> dict:
-    """Run the benchmark; returns every figure (and prints progress through `log`)."""
+              plants: bool = True, batch_robot: str = "two_link", command: bool = True) -> dict:
+    """Run the benchmark; returns every figure (and prints progress through `log`); with
+    `command`, also the whole ``oft run`` commands (`bench_command`)."""
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     rows = []
     for name in robots:
@@ -275,6 +331,9 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
         setup = make_setup(name, duration)
         log(f"[bench] {name}: {reps} × {duration:g} s …")
         rows.append(bench_single(setup, duration, dt, reps, min(numpy_duration, duration)))
+        if command:
+            log(f"[bench] {name}: {reps} × the whole `oft run --robot {name} --no-plots` …")
+            rows[-1]["whole_command"] = bench_command(name, duration, reps)
     batch = None
     if batch_size:
         log(f"[bench] batch of {batch_size} {batch_robot} runs × {batch_duration:g} s …")
@@ -287,7 +346,7 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
     plant_rows = None
     if plants:
         log("[bench] plants: friction on the Pinocchio plant, the MuJoCo plant …")
-        plant_rows = bench_plants(robots, duration, reps)
+        plant_rows = bench_plants(robots, duration, reps, command)
     report = format_report(rows, batch, ivp_row, load)
     if plant_rows:
         report += "\n\nplants (compiled loop; friction: viscous 0.1 N·m·s/rad + Coulomb 0.5 N·m " \
@@ -332,7 +391,7 @@ def save_json(figures: dict, path) -> None:
 
 
 def bench_plants(robots=("two_link", "ur5", "panda"), duration: float = 20.0,
-                 reps: int = 3) -> list[dict]:
+                 reps: int = 3, command: bool = False) -> list[dict]:
     """Plant rows: per arm, the compiled loop's wall time without and with joint friction on
     the Pinocchio plant (medians of `reps`), and the MuJoCo plant's loop at 1 kHz."""
     from .experiments.run_spec import RunSpec, build_run
@@ -359,17 +418,22 @@ def bench_plants(robots=("two_link", "ur5", "panda"), duration: float = 20.0,
         rows.append({"robot": name, "rigid_loop_s": times["rigid"],
                      "friction_loop_s": times["friction"],
                      "friction_cost": times["friction"] / times["rigid"] - 1.0,
-                     "mujoco_loop_s": mj, "mujoco_rtf": duration / mj, "duration_s": duration})
+                     "mujoco_loop_s": mj, "mujoco_rtf": duration / mj, "duration_s": duration,
+                     "mujoco_command": bench_command(name, duration, reps, "mujoco")
+                     if command else None})
     return rows
 
 
 def format_plants(rows: list[dict]) -> str:
     """The plant rows as Markdown."""
     out = ["| robot | loop, rigid Pinocchio plant (s) | loop, with friction (s) | friction cost "
-           "| loop, MuJoCo plant at 1 kHz (s) | MuJoCo real-time factor |",
-           "|---|---|---|---|---|---|"]
+           "| loop, MuJoCo plant at 1 kHz (s) | MuJoCo real-time factor "
+           "| whole `oft run --plant mujoco --sample-rate 1000 --no-plots`: wall (s), CPU (s), "
+           "real-time factor "
+           "| its stages: start-up + imports, build, simulation, saving (s) |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['robot']} | {r['rigid_loop_s']:.3f} | {r['friction_loop_s']:.3f} | "
                    f"{100 * r['friction_cost']:+.0f} % | {r['mujoco_loop_s']:.3f} | "
-                   f"{r['mujoco_rtf']:.0f}× |")
+                   f"{r['mujoco_rtf']:.0f}× | {_command_cells(r.get('mujoco_command'))} |")
     return "\n".join(out)

@@ -43,3 +43,17 @@ def test_solve_ivp_reference_agrees_with_the_simulator():
     """Over 0.5 s the solve_ivp (RK45, rtol 1e-7) closed loop and our RK4 differ by < 1e-7 rad."""
     fig = bench_solve_ivp(0.5)
     assert fig["max_q_difference_rad"] < 1e-7 and fig["ours_error_rad"] < 1e-9
+
+
+def test_whole_command_row_splits_the_process_time():
+    """Figures checked: a 0.2 s `oft run --no-plots` in a fresh process has start-up + build +
+    simulation + saving = its wall time (to the 0.01 s the stages are printed with, per stage),
+    a CPU time > 0 and a real-time factor of 0.2 s / wall."""
+    from oft_control.bench import _command_cells, bench_command
+
+    c = bench_command("two_link", 0.2, 1)
+    stages = c["startup_s"] + c["build_s"] + c["simulation_s"] + c["saving_s"]
+    assert abs(stages - c["command_wall_s"]) <= 0.02 + 1e-9
+    assert c["command_cpu_s"] > 0 and c["startup_s"] > 0
+    assert c["command_rtf"] == 0.2 / c["command_wall_s"]
+    assert _command_cells(c).count("|") == 1 and _command_cells(None) == "– | –"

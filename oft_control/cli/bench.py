@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
                    help="arm of the batch (default two_link; ur5 for the tuning-scale figure)")
     p.add_argument("--no-plants", action="store_true",
                    help="skip the plant rows (friction cost, MuJoCo real-time factor)")
+    p.add_argument("--no-command", action="store_true",
+                   help="skip the whole-command columns (each robot's `oft run --no-plots` "
+                        "timed in a fresh process, with its stages)")
     p.add_argument("--quick", action="store_true",
                    help="small settings: 1 rep, batch of 100 × 5 s, solve_ivp over 5 s")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
@@ -64,6 +67,7 @@ def cmd_bench(args) -> int:
                         batch_duration=bdur, threads=args.threads, workers=args.workers,
                         ivp=not args.no_ivp, ivp_duration=5.0 if args.quick else None,
                         plants=not args.no_plants, batch_robot=args.batch_robot,
+                        command=not args.no_command,
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(figures["report"])
     if args.json:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InfeasibleTrajectoryError, format_vector
 from ..model.robot import Robot
@@ -31,8 +32,10 @@ def _required_chunks(robot: Robot, trajectory, duration: float, dt: float):
         if start + PEAK_CHUNK >= samples:
             t[-1] = duration
         s = trajectory.evaluate(t)
-        yield start, np.array([robot.inverse_dynamics(q, v, a)
-                               for q, v, a in zip(s.q, s.qd, s.qdd)])
+        rnea, model, data = pin.rnea, robot.model, robot.data   # `Robot.inverse_dynamics`, bare
+        q, qd, qdd = (np.asarray(x, float) for x in (s.q, s.qd, s.qdd))
+        yield start, np.array([rnea(model, data, q[k], qd[k], qdd[k]).copy()
+                               for k in range(len(t))])
 
 
 def peak_required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: float,

@@ -211,7 +211,12 @@ class BaseParameterRegressor(Regressor):
         wide = t[0] + h * np.arange(-2, t.size + 2)
         s = trajectory.evaluate(wide)
         y = self.matrix(s.q, s.qd, s.qdd)
-        y_dot = (y[:-4] - 8 * y[1:-3] + 8 * y[3:-1] - y[4:]) / (12 * h)
+        # (y₋₂ − 8y₋₁ + 8y₊₁ − y₊₂)/(12h), the same operations in the same order, in place
+        y_dot = np.multiply(y[1:-3], 8)
+        np.subtract(y[:-4], y_dot, out=y_dot)
+        y_dot += np.multiply(y[3:-1], 8)
+        y_dot -= y[4:]
+        y_dot /= 12 * h
         return y[2:-2], y_dot
 
     def time_derivative(self, q, v, a, jerk, step: float = 1e-5) -> np.ndarray:

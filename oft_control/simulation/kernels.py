@@ -462,7 +462,7 @@ def _buffer(plan, controllers, plant, raw, keep_log, streaming, noise_block):
     blocks = [ref.q, y.reshape(G, n * p)]
     if adaptive:
         blocks.append(ref.regressor_rate.reshape(G, n * p))
-    ref_table = np.concatenate(blocks, axis=1)
+    ref_width = sum(b.shape[1] for b in blocks)
     par = np.stack([_member_parameters(c, plan.limit) for c in controllers])
     wofs = work_offsets(n, nz, p, d)
     ww = int(wofs[-1])
@@ -472,12 +472,13 @@ def _buffer(plan, controllers, plant, raw, keep_log, streaming, noise_block):
     wm = raw.stream.shape[1]
     fric = (np.zeros(0) if plant is None or plant.friction is None
             else np.asarray(plant.friction.to_flat(), float))
-    sizes = [len(SCALARS), ref_table.size, par.size, nb * ww, chunk * nb * n, rows_n * nb * wl,
+    sizes = [len(SCALARS), G * ref_width, par.size, nb * ww, chunk * nb * n, rows_n * nb * wl,
              rows_n * nb, nb * wm, 3 * nb * n, fric.size]
     offs = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     f = np.zeros(int(offs[-1]))
     f[0:len(SCALARS)] = [plan.h, plan.error_bound, plan.qstep, SETTLE_TOLERANCE_RAD]
-    f[offs[1]:offs[2]] = ref_table.ravel()
+    # the reference table (q_d, Y_d, Ẏ_d per grid point) written into f directly: one copy
+    np.concatenate(blocks, axis=1, out=f[offs[1]:offs[2]].reshape(G, ref_width))
     f[offs[2]:offs[3]] = par.ravel()
     f[offs[9]:offs[10]] = fric
     ci = np.zeros(len(CONFIG) + len(wofs), dtype=np.int64)
@@ -486,7 +487,7 @@ def _buffer(plan, controllers, plant, raw, keep_log, streaming, noise_block):
         n, p, nz, nb, int(adaptive), m, d, plan.log_every, plan.steps, chunk,
         plan.final_window_start, plan.after5_start]
     ci[[O_REF, WR, O_PAR, WP, O_W, WW, O_NOISE, O_LOG, WL, O_LOGK, R, O_MET, WM]] = [
-        offs[1], ref_table.shape[1], offs[2], par.shape[1], offs[3], ww, offs[4], offs[5], wl,
+        offs[1], ref_width, offs[2], par.shape[1], offs[3], ww, offs[4], offs[5], wl,
         offs[6], rows_n, offs[7], wm]
     ci[KEEP_LOG], ci[STREAMING], ci[O_PL] = int(keep_log), int(streaming), offs[8]
     ci[HOLD_REF], ci[FRICTION], ci[O_FRIC] = int(plan.hold_reference), int(fric.size > 0), offs[9]
