@@ -419,9 +419,18 @@ def bench_plants(robots=("two_link", "ur5", "panda"), duration: float = 20.0,
                      "friction_loop_s": times["friction"],
                      "friction_cost": times["friction"] / times["rigid"] - 1.0,
                      "mujoco_loop_s": mj, "mujoco_rtf": duration / mj, "duration_s": duration,
-                     "mujoco_command": bench_command(name, duration, reps, "mujoco")
+                     "mujoco_command": bench_command(name, duration, reps, _mujoco_engine())
                      if command else None})
     return rows
+
+
+def _mujoco_engine() -> str:
+    """The ``--plant`` name of the engine `simulation.mujoco_plant` builds (from the registry)."""
+    from .model.engines import ENGINES
+    from .simulation import mujoco_plant
+
+    return next(e.name for e in ENGINES.values()
+                if e.factory and e.factory.split(":")[0] == mujoco_plant.__name__)
 
 
 def format_plants(rows: list[dict]) -> str:
