@@ -275,7 +275,7 @@ def _command_cells(c: dict | None) -> str:
     """The two whole-command cells of a bench row ("–" when not measured)."""
     if not c:
         return "– | –"
-    return (f"{c['command_wall_s']:.2f}, {c['command_cpu_s']:.2f}, {c['command_rtf']:.0f}× | "
+    return (f"{c['command_wall_s']:.2f}, {c['command_cpu_s']:.2f}, {c['command_rtf']:.3g}× | "
             f"{c['startup_s']:.2f}, {c['build_s']:.2f}, {c['simulation_s']:.2f}, "
             f"{c['saving_s']:.2f}")
 
