@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+WARM   := $(VENV)/.kernels-warm
 
 .PHONY: demo test bench clean browser
 
@@ -17,11 +18,18 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+# numba's cache of the compiled kernels, filled once after installing (≈ 10–20 s on an idle
+# machine), so that no run pays a silent compile: a tiny oft bench calls every compiled path
+# (single run, batch, friction, the MuJoCo plant's stepping loop).
+$(WARM): $(STAMP)
+	$(BIN)/oft bench --robots two_link --duration 0.01 --reps 1 --batch-size 2 --batch-duration 0.01 --workers 1 --no-ivp --no-command > /dev/null
+	touch $(WARM)
+
+demo: $(WARM)
 	$(BIN)/oft run
 	@echo "make demo: done. For the README's commands, activate the venv in your shell: source $(VENV)/bin/activate"
 
-test: $(STAMP) browser
+test: $(WARM) browser
 	$(BIN)/python -m pytest -q
 
 browser:
