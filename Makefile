@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+WARM   := $(VENV)/.kernels-warm
 
 .PHONY: demo test bench clean browser
 
@@ -15,14 +16,20 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m oft_control.simulation.warm   # compile the numba kernels once, now
 	touch $(STAMP)
 
-demo: $(STAMP)
+# numba's cache of the compiled kernels, filled once after installing (≈ 10–20 s on an idle
+# machine), so that no run pays a silent compile: a tiny oft bench calls every compiled path
+# (single run, batch, friction, the MuJoCo plant's stepping loop).
+$(WARM): $(STAMP)
+	$(BIN)/oft bench --robots two_link --duration 0.01 --reps 1 --batch-size 2 --batch-duration 0.01 --workers 1 --no-ivp --no-command --online-ticks 0 > /dev/null
+	touch $(WARM)
+
+demo: $(WARM)
 	$(BIN)/oft run
 	@echo "make demo: done. For the README's commands, activate the venv in your shell: source $(VENV)/bin/activate"
 
-test: $(STAMP) browser
+test: $(WARM) browser
 	$(BIN)/python -m pytest -q
 
 browser:

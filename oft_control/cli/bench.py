@@ -35,6 +35,9 @@ def add_parser(sub) -> None:
     p.add_argument("--online-ticks", type=non_negative_int, default=100_000, metavar="N",
                    help="ticks per OnlineController.step latency row (default 100000; 0 "
                         "skips the online rows)")
+    p.add_argument("--no-command", action="store_true",
+                   help="skip the whole-command columns (each robot's `oft run --no-plots` "
+                        "timed in a fresh process, with its stages)")
     p.add_argument("--quick", action="store_true",
                    help="small settings: 1 rep, batch of 100 × 5 s, solve_ivp over 5 s")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
@@ -68,6 +71,7 @@ def cmd_bench(args) -> int:
                         ivp=not args.no_ivp, ivp_duration=5.0 if args.quick else None,
                         plants=not args.no_plants, batch_robot=args.batch_robot,
                         online_ticks=args.online_ticks,
+                        command=not args.no_command,
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(figures["report"])
     if args.json:

@@ -11,9 +11,14 @@ robot, trajectory and controller of the run spec, so `save_result`, `load_result
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import ConfigError, UsageError
+
+if TYPE_CHECKING:
+    from ..results.sim_result import SimResult
 
 
 
