@@ -255,6 +255,8 @@ def test_the_fingerprint_covers_every_runspec_field_and_file_contents(tmp_path):
 
     shutil.copy(ROOT / "oft_control" / "urdf" / "two_link.urdf", tmp_path / "arm.urdf")
     base = RunSpec(robot=str(tmp_path / "arm.urdf"))
+    theta0 = tmp_path / "theta0.json"
+    theta0.write_text('{"parameter_names": [], "theta": []}')
     changed = {"trajectory": "home", "preset": "seed", "controller": "pd_fd",
                "theta0_scale": 0.5, "q0_offset": (0.1, 0.0), "duration": 3.0, "dt": 2e-3,
                "torque_limit": (100.0, 10.0), "home": (0.1, 0.2), "amplitude": 0.1,
@@ -263,7 +265,8 @@ def test_the_fingerprint_covers_every_runspec_field_and_file_contents(tmp_path):
                "adapt_friction": "viscous", "coulomb_smoothing": 0.02,
                "preset_file": str(ROOT / "oft_control" / "presets" / "seed.toml"),
                "waypoints": ((0.0, (0.5, 0.5)), (1.0, (0.6, 0.4))), "smoothing": 0.2,
-               "package_dirs": (str(tmp_path),), "lock_joints": {"joint2": 0.1}}
+               "package_dirs": (str(tmp_path),), "lock_joints": {"joint2": 0.1},
+               "theta0_file": str(theta0)}
     assert set(changed) == {f.name for f in dataclasses.fields(RunSpec)} - {"robot"}
     fp = _request(tmp_path, spec=base).fingerprint()
     for name, value in changed.items():
