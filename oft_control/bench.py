@@ -26,7 +26,8 @@ from .simulation import simulate_batch
 from .controllers import AdaptiveOFT
 from .regressor.base import Regressor
 from .model.robot import Robot
-from .simulation import SimulationOptions, make_plan, simulate
+from .simulation import SimulationOptions, simulate
+from .simulation.plan import make_plan
 
 ROBOTS = ("two_link", "ur5", "panda")
 @dataclass

@@ -39,9 +39,10 @@ import numpy as np  # noqa: E402
 
 from oft_control.model.catalog import load_robot  # noqa: E402
 from oft_control.experiments.run_spec import RunSpec, build_run  # noqa: E402
-from oft_control.simulation import (SensorModel, controller_function,  # noqa: E402
-                                    initial_conditions, make_plan, new_raw,
-                                    post_sample_function, reference_rows, simulate)
+from oft_control.simulation import SensorModel, simulate  # noqa: E402
+from oft_control.simulation.plan import initial_conditions, make_plan, new_raw  # noqa: E402
+from oft_control.simulation.run import (controller_function,  # noqa: E402
+                                        post_sample_function, reference_rows)
 from oft_control.simulation.loop_mujoco import MujocoLoop, simulate_mujoco  # noqa: E402
 from oft_control.simulation.loop_numpy import State  # noqa: E402
 from oft_control.simulation.mujoco_plant import MujocoPlant  # noqa: E402

@@ -5,18 +5,16 @@ The controller sees only t and the measured q (an `OracleController` also gets t
 says so in its type). Its state z is integrated together with the plant state (q, v) by
 classical RK4 with step `dt`; the reference signals (q_d, Y_d, Ẏ_d, τ_d) are computed once on
 the grid of steps and half-steps before the loop.
+
+Only the public names are exported here; the loop's pieces (`plan.make_plan`, `plan.RawRun`,
+`run.integrate_numpy`, …) are imported from their modules by the code that composes them.
 """
 
 from .batch import BatchResult, simulate_batch
 from .options import BACKENDS, MAX_STEPS, SimulationOptions
-from .plan import Plan, RawRun, check_compatible, initial_conditions, make_plan, new_raw
-from .plant import PinocchioPlant, as_plant
-from .run import (build_result, choose_backend, controller_function, integrate_numpy,
-                  post_sample_function, reference_rows, simulate)
+from .plant import PinocchioPlant
+from .run import simulate
 from .sensor import MeasurementNoise, SensorModel, quantize
 
-__all__ = ["BatchResult", "simulate_batch", "BACKENDS", "MAX_STEPS", "SimulationOptions", "Plan",
-           "RawRun", "check_compatible", "initial_conditions", "make_plan", "new_raw",
-           "PinocchioPlant", "as_plant", "build_result", "choose_backend",
-           "controller_function", "integrate_numpy", "post_sample_function", "reference_rows",
-           "simulate", "MeasurementNoise", "SensorModel", "quantize"]
+__all__ = ["BatchResult", "simulate_batch", "BACKENDS", "MAX_STEPS", "SimulationOptions",
+           "PinocchioPlant", "simulate", "MeasurementNoise", "SensorModel", "quantize"]
