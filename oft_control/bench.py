@@ -26,6 +26,7 @@ from .simulation import simulate_batch
 from .controllers import AdaptiveOFT
 from .regressor.base import Regressor
 from .model.robot import Robot
+from .results.metrics import FINAL_ERROR, SATURATED_FRACTION, STATUS
 from .simulation import SimulationOptions, simulate
 from .simulation.plan import make_plan
 
@@ -121,8 +122,8 @@ def bench_single(setup: Setup, duration: float, dt: float, reps: int,
         "numpy_evaluate_us": numpy_evaluate_cost_us(setup),
         "numpy_backend_wall_s": numpy_wall, "numpy_backend_loop_us_per_eval":
             npres.wall_time_s / (4 * round(numpy_duration / dt)) * 1e6,
-        "final_error_rad": m["final_error_rad"], "status": m["status"],
-        "saturated_fraction": m["saturated_fraction"],
+        FINAL_ERROR.key: m[FINAL_ERROR.key], STATUS.key: m[STATUS.key],
+        SATURATED_FRACTION.key: m[SATURATED_FRACTION.key],
     }
 
 
@@ -150,7 +151,7 @@ def bench_batch(size: int, duration: float, threads: int, dt: float = 1e-3,
     children1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     worker_cpu = (children1.ru_utime + children1.ru_stime
                   - children0.ru_utime - children0.ru_stime)
-    final = batch.column("final_error_rad")
+    final = batch.column(FINAL_ERROR.key)
     return {"robot": robot_name, "size": size, "duration_s": duration, "threads": threads,
             "workers": workers,
             "wall_s": wall,
@@ -268,7 +269,7 @@ def bench_solve_ivp(duration: float, dt: float = 1e-3, rtol: float = 1e-7,
         "ivp_error_rad": float(np.abs(q_ivp - fine.q).max()),
         "ivp_final_error_metric_rad": float(np.abs(sol.y[:n].T - ours.q_desired)[
             t_eval >= duration - 2].max()),
-        "ours_final_error_metric_rad": ours.metrics()["final_error_rad"],
+        "ours_final_error_metric_rad": ours.metrics()[FINAL_ERROR.key],
     }
 
 
@@ -297,7 +298,7 @@ def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: 
             f"{r['rtf']:.0f}× | {r['loop_s']:.3f} ({r['rtf_loop']:.0f}×) | {r['us_per_eval']:.2f} | "
             f"{r['aba_us']:.2f} ({100 * r['aba_share']:.0f} %) | {r['kernel_us']:.2f} | "
             f"{r['reference_s']:.3f} | {r['numpy_backend_wall_s']:.2f}, "
-            f"{r['numpy_evaluate_us']:.1f} | {r['final_error_rad']:.2e} | "
+            f"{r['numpy_evaluate_us']:.1f} | {r[FINAL_ERROR.key]:.2e} | "
             f"{_command_cells(r.get('whole_command'))} |")
     if batch:
         out += ["", f"batched: {batch['size']} {batch['robot']} runs × {batch['duration_s']:g} s "

@@ -195,3 +195,21 @@ def test_the_literal_rule_sees_a_dispatch_by_name(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text('"""mujoco in a docstring"""\nif engine == "mujoco":\n    pass\n')
     assert _string_literals(probe) == [("mujoco", 2)]
+
+
+LITERAL_FREE_METRICS = ("final_error_rad", "settling_time_s", "max_error_after_5s_rad",
+                        "rms_error_rad", "peak_torque_cmd_Nm", "peak_torque_applied_Nm",
+                        "saturated_fraction", "saturated_time_s")
+"""The metric keys the literal rule covers. The other summary keys (status, message,
+duration_s, wall_time_s, theta_true, theta_hat_final, torque_limit_Nm) also name a result's
+own fields (`SimResult` attributes, its ``info``, a benchmark's row), so the same word is
+legitimately a literal there."""
+
+
+def test_metric_keys_live_in_the_metric_table():
+    """No metric key is a string literal outside `results/metrics.py` (`METRICS`): readers name
+    a figure by its entry (``summary[FINAL_ERROR.key]``)."""
+    from oft_control.results.metrics import METRICS
+    keys = {m.key for m in METRICS}
+    assert set(LITERAL_FREE_METRICS) <= keys
+    assert _literal_uses(set(LITERAL_FREE_METRICS), {"results/metrics.py"}) == []

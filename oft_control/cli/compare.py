@@ -6,6 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..results.metrics import (FINAL_ERROR, MAX_ERROR_AFTER, PEAK_TORQUE_APPLIED, SATURATED_TIME,
+                               SETTLING_TIME, STATUS, THETA_HAT_FINAL, THETA_TRUE, TORQUE_LIMIT)
 
 COMPARE_FIGURES = ("error_envelopes.png", "torque_vs_limit.png")
 """The overlaid figures `oft compare` writes (drawn by `viz.comparison`)."""
@@ -59,14 +61,16 @@ def comparison_rows(folders: list[Path], results: list) -> list[dict]:
     for folder, result in zip(folders, results):
         m = result.metrics()
         config = result.config if isinstance(result.config, dict) else {}
-        spec = config.get("run_spec") if isinstance(config.get("run_spec"), dict) else {}
+        raw = config.get("run_spec")
+        spec = raw if isinstance(raw, dict) else {}
         controller = (config.get("controller") or {}).get("name") if isinstance(
             config.get("controller"), dict) else None
-        peak = np.asarray(m["peak_torque_applied_Nm"], float)
-        limit = np.asarray(m["torque_limit_Nm"], float)
+        peak = np.asarray(m[PEAK_TORQUE_APPLIED.key], float)
+        limit = np.asarray(m[TORQUE_LIMIT.key], float)
         ratio = peak / np.where(limit > 0, limit, np.nan)
         worst = int(np.nanargmax(ratio)) if np.isfinite(ratio).any() else 0
-        truth, final = np.asarray(m["theta_true"], float), np.asarray(m["theta_hat_final"], float)
+        truth = np.asarray(m[THETA_TRUE.key], float)
+        final = np.asarray(m[THETA_HAT_FINAL.key], float)
         theta_error = (float(np.linalg.norm(final - truth) / np.linalg.norm(truth))
                        if final.size and final.shape == truth.shape and np.linalg.norm(truth) > 0
                        else None)
@@ -74,30 +78,30 @@ def comparison_rows(folders: list[Path], results: list) -> list[dict]:
                      "controller": controller or spec.get("controller") or "?",
                      "preset": spec.get("preset_file") or spec.get("preset") or "-",
                      "trajectory": spec.get("trajectory") or "-",
-                     "status": m["status"], "final_error_rad": m["final_error_rad"],
-                     "settling_time_s": m["settling_time_s"],
-                     "max_error_after_5s_rad": m["max_error_after_5s_rad"],
+                     STATUS.key: m[STATUS.key], FINAL_ERROR.key: m[FINAL_ERROR.key],
+                     SETTLING_TIME.key: m[SETTLING_TIME.key],
+                     MAX_ERROR_AFTER.key: m[MAX_ERROR_AFTER.key],
                      "peak_torque_ratio": float(ratio[worst]) if ratio.size else None,
                      "peak_torque_joint": (result.joint_names[worst]
                                            if worst < len(result.joint_names) else str(worst)),
-                     "saturated_time_s": m["saturated_time_s"], "theta_error": theta_error})
+                     SATURATED_TIME.key: m[SATURATED_TIME.key], "theta_error": theta_error})
     return rows
 
 
 _COLUMNS = (("result", "label", "{}"), ("controller", "controller", "{}"),
             ("preset", "preset", "{}"), ("trajectory", "trajectory", "{}"),
-            ("status", "status", "{}"), ("final (rad)", "final_error_rad", "{:.3e}"),
-            ("settle (s)", "settling_time_s", "{:.3f}"),
-            ("max after 5 s (rad)", "max_error_after_5s_rad", "{:.3e}"),
+            ("status", STATUS.key, "{}"), ("final (rad)", FINAL_ERROR.key, "{:.3e}"),
+            ("settle (s)", SETTLING_TIME.key, "{:.3f}"),
+            ("max after 5 s (rad)", MAX_ERROR_AFTER.key, "{:.3e}"),
             ("peak |τ|/τmax", "peak_torque_ratio", "percent"),
-            ("clipped (s)", "saturated_time_s", "{:.3f}"),
+            ("clipped (s)", SATURATED_TIME.key, "{:.3f}"),
             ("‖θ̂−θ‖/‖θ‖", "theta_error", "{:.3g}"))
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:
     value = row[key]
     if value is None:
-        return "not settled" if key == "settling_time_s" else "n/a"
+        return "not settled" if key == SETTLING_TIME.key else "n/a"
     text = f"{100 * value:.1f} %" if fmt == "percent" else fmt.format(value)
     return f"{text} ({row['peak_torque_joint']})" if key == "peak_torque_ratio" else text
 
@@ -121,9 +125,9 @@ def table_csv(rows: list[dict]) -> bytes:
     import csv
     import io
 
-    keys = ["folder", "controller", "preset", "trajectory", "status", "final_error_rad",
-            "settling_time_s", "max_error_after_5s_rad", "peak_torque_ratio",
-            "peak_torque_joint", "saturated_time_s", "theta_error"]
+    keys = ["folder", "controller", "preset", "trajectory", STATUS.key, FINAL_ERROR.key,
+            SETTLING_TIME.key, MAX_ERROR_AFTER.key, "peak_torque_ratio",
+            "peak_torque_joint", SATURATED_TIME.key, "theta_error"]
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(keys)

@@ -6,6 +6,7 @@ import logging
 import sys
 import time
 import unicodedata
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -122,7 +123,7 @@ def cmd_run(args) -> int:
                    sensor=sensor_from_args(args, args.seed),
                    plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
                    preset_file=args.preset_file, theta0_file=args.theta0_file, **robot_options(args))
-    trajectory = Path(spec.trajectory).stem if is_trajectory_file(spec.trajectory) else (
+    trajectory = Path(str(spec.trajectory)).stem if is_trajectory_file(spec.trajectory) else (
         spec.trajectory or ("T1" if spec.robot == "two_link" else "home"))
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot
     out = args.out or fresh_result_dir(Path("results"), f"{label}-{spec.preset}-{trajectory}")
@@ -155,13 +156,14 @@ def cmd_run(args) -> int:
     times["simulation"] = float(result.wall_time_s)
     times["build"] += max(time.perf_counter() - mark - times["simulation"], 0.0)
     log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
-    figures = None
+    figures: Callable[..., None] | None = None
     if not args.no_plots:
-        def figures(r, folder) -> None:
+        def draw(r, folder) -> None:
             t0 = time.perf_counter()
             from ..viz.plots import save_figures
             save_figures(r, folder)
             times["figures"] = time.perf_counter() - t0
+        figures = draw
     if args.out is None:   # fresh_result_dir only saw the name free: create it exclusively
         out = claim_result_folder(out)
     _stage(f"saving {out}{' and its figures' if figures else ''} …")
@@ -260,15 +262,8 @@ def format_summary(m: dict, spec, out: Path, wall: float,
     """A readable table of the run's metrics; `wall` is the total wall time, s, `times`
     its split by stage (build, simulation, saving, figures), s, and `fit` what was fitted
     to a user's trajectory samples."""
-    def vec(values, fmt=None):
-        def one(v):
-            return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
-        return "(" + ", ".join(one(v) for v in values) + ")"
+    from ..results.metrics import DURATION, THETA_HAT_FINAL, THETA_TRUE, summary_rows
 
-    def params(values):
-        return vec(values, "{:.3f}") if len(values) <= 8 else f"{len(values)} values"
-
-    settle = m["settling_time_s"]
     rows = [
         ("robot / trajectory", f"{spec.robot} / {spec.trajectory or 'default'}"),
         *([("trajectory fit", fit)] if fit else []),
@@ -279,34 +274,13 @@ def format_summary(m: dict, spec, out: Path, wall: float,
          else f"{spec.theta0_scale:g} · θ"),
         ("sensor", _sensor_text(spec.sensor)),
         ("plant", spec.plant.summary()),
-        ("status", m["status"] + (f" — {m['message']}" if m["message"] else "")),
-        ("final error (last 2 s)", f"{m['final_error_rad']:.3e} rad"),
-        ("settling time (1e-3 rad)", _settle_text(settle, m["duration_s"])),
-        ("max error after 5 s", "n/a" if m["max_error_after_5s_rad"] is None
-         else f"{m['max_error_after_5s_rad']:.3e} rad"),
-        ("peak torque commanded", vec(m["peak_torque_cmd_Nm"]) + " N·m"),
-        ("peak torque applied", vec(m["peak_torque_applied_Nm"]) + " N·m"),
-        ("torque limit", vec(m["torque_limit_Nm"]) + " N·m"),
-        ("time clipped", f"{m['saturated_time_s']:.3f} s ({100 * m['saturated_fraction']:.2f} %)"),
-        ("θ true", params(m["theta_true"])),
-        ("θ̂ final", params(m["theta_hat_final"])),
-        ("‖θ̂ − θ‖ / ‖θ‖ final", _relative_error(m["theta_hat_final"], m["theta_true"])),
-        ("wall time", _wall_text(wall, m["duration_s"], times)),
+        *summary_rows(m),
+        ("‖θ̂ − θ‖ / ‖θ‖ final", _relative_error(m[THETA_HAT_FINAL.key], m[THETA_TRUE.key])),
+        ("wall time", _wall_text(wall, m[DURATION.key], times)),
         ("results", str(out)),
     ]
     width = max(display_width(k) for k, _ in rows)
     return "\n".join(k + " " * (width - display_width(k) + 2) + v for k, v in rows)
-
-
-def _settle_text(settle: float | None, duration: float) -> str:
-    """The settling time, s, or why there is none (a run shorter than the final window)."""
-    from ..results.metrics import FINAL_WINDOW_S
-
-    if settle is not None:
-        return f"{settle:.3f} s"
-    if duration < FINAL_WINDOW_S * (1 - 1e-9):
-        return f"n/a (the run is shorter than the {FINAL_WINDOW_S:g} s window)"
-    return "not settled"
 
 
 def _relative_error(estimate, truth) -> str:

@@ -174,9 +174,10 @@ def _tune(args) -> int:
 def _verify(task, path: Path) -> int:
     """``oft tune --verify``: the preset's worst case on the Monte Carlo set."""
     from ..tuning.verify import verify_preset
+    from ..results.metrics import SETTLING_TIME
 
     s, metrics = verify_preset(task, path)
-    settle = [m["settling_time_s"] for m in metrics]
+    settle = [m[SETTLING_TIME.key] for m in metrics]
     print(f"{path}: {len(metrics)} members, worst settling time (1e-3 rad) "
           f"{'not settled' if s.worst_settling_s is None else f'{s.worst_settling_s:.3f} s'}"
           f" (settled: {sum(x is not None for x in settle)}/{len(settle)}), worst final error "

@@ -12,14 +12,8 @@ import math
 from pathlib import Path
 
 from ..errors import OftError
+from ..results.metrics import CHECKED_FIELDS, WALL_TIME
 from ..results.storage import compute_metrics, load_result
-
-CHECKED_FIELDS = ("status", "final_error_rad", "settling_time_s", "max_error_after_5s_rad",
-                  "rms_error_rad", "peak_torque_cmd_Nm", "peak_torque_applied_Nm",
-                  "torque_limit_Nm", "saturated_fraction", "saturated_time_s", "theta_true",
-                  "theta_hat_final", "duration_s")
-"""Summary fields recomputed from the arrays and compared."""
-
 
 def _same(a, b) -> bool:
     if a is None or b is None:       # summary.json writes NaN as null (strict JSON)
@@ -50,4 +44,4 @@ def checked_summary(folder: Path) -> dict:
         if not _same(summary[key], metrics[key]):
             raise OftError(f"{folder / 'summary.json'}: {key} = {summary[key]!r} disagrees "
                            f"with result.npz ({metrics[key]!r})")
-    return {**summary, **metrics, "wall_time_s": summary.get("wall_time_s")}
+    return {**summary, **metrics, WALL_TIME.key: summary.get(WALL_TIME.key)}

@@ -55,7 +55,8 @@ from .folder import ExperimentLock, check_owner, identity
 from .spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from ..progress import Progress
 from .result_check import checked_summary
-from ..results.metrics import FINAL_WINDOW_S
+from ..results.metrics import (DURATION, FINAL_ERROR, FINAL_WINDOW_S, METRICS, PEAK_TORQUE_APPLIED,
+                               SATURATED_TIME, SETTLING_TIME, STATUS, TORQUE_LIMIT, index_cells)
 from ..results.sim_result import SimResult
 from ..results.storage import is_result_folder, recover_results, save_result
 from ..simulation.engine_run import simulate_on
@@ -63,13 +64,12 @@ from .workers import bind_to_parent
 
 log = logging.getLogger(__name__)
 
-INDEX_COLUMNS = ("run_index", "run_id", "label", "controller", "point", "sample", "seed",
-                 "status", "final_error_rad", "settling_time_s", "max_error_after_5s_rad",
-                 "rms_error_rad", "peak_torque_applied_Nm", "peak_torque_cmd_Nm",
-                 "torque_limit_Nm", "saturated_time_s", "saturated_fraction",
-                 "payload_mass_kg", "parameter_error_pct", "sample_rate_hz",
-                 "encoder_counts_per_rev", "noise_std_rad", "model_scale", "wall_time_s",
-                 "message")
+RUN_COLUMNS = ("run_index", "run_id", "label", "controller", "point", "sample", "seed")
+"""The run's identity, first in ``index.csv`` (one column per sweep key follows)."""
+CONFIG_COLUMNS = ("payload_mass_kg", "parameter_error_pct", "sample_rate_hz",
+                  "encoder_counts_per_rev", "noise_std_rad", "model_scale")
+"""The run's perturbation and sensor, after the figures."""
+INDEX_COLUMNS = RUN_COLUMNS + tuple(m.key for m in METRICS if m.index) + CONFIG_COLUMNS
 """Fixed columns of ``index.csv`` (one column per sweep key follows ``seed``)."""
 
 
@@ -294,10 +294,6 @@ def _write_atomic(path: Path, text: str) -> None:
     atomic.write_file(path, text.encode("utf-8"), ConfigError)
 
 
-def _fmt_list(values) -> str:
-    return ";".join(f"{float(v):.6g}" for v in values)
-
-
 def write_index(folder: Path, spec: ExperimentSpec, runs: list[RunConfig],
                 summaries: dict[str, dict | None] | None = None) -> list[dict]:
     """Write ``index.csv`` and return its rows (with the result folder).
@@ -318,24 +314,15 @@ def write_index(folder: Path, spec: ExperimentSpec, runs: list[RunConfig],
         row = {"run_index": run.index, "run_id": run.run_id, "label": run.label,
                "controller": run.controller, "point": run.point_index, "sample": run.sample,
                "seed": run.seed, **{k: json.dumps(run.point[k]) for k in keys},
-               "status": s["status"], "final_error_rad": s["final_error_rad"],
-               "settling_time_s": s["settling_time_s"],
-               "max_error_after_5s_rad": s["max_error_after_5s_rad"],
-               "rms_error_rad": s["rms_error_rad"],
-               "peak_torque_applied_Nm": _fmt_list(s["peak_torque_applied_Nm"]),
-               "peak_torque_cmd_Nm": _fmt_list(s["peak_torque_cmd_Nm"]),
-               "torque_limit_Nm": _fmt_list(s["torque_limit_Nm"]),
-               "saturated_time_s": s["saturated_time_s"],
-               "saturated_fraction": s["saturated_fraction"],
+               **index_cells(s),
                "payload_mass_kg": info.get("payload_mass_kg"),
                "parameter_error_pct": info.get("parameter_error_pct"),
                "sample_rate_hz": sensor.get("sample_rate_hz"),
                "encoder_counts_per_rev": sensor.get("encoder_counts_per_rev"),
                "noise_std_rad": sensor.get("noise_std_rad"),
-               "model_scale": info.get("model_scale"), "wall_time_s": s["wall_time_s"],
-               "message": s["message"], "folder": str(path), "duration_s": s.get("duration_s")}
+               "model_scale": info.get("model_scale"), "folder": str(path), DURATION.key: s.get(DURATION.key)}
         rows.append(row)
-    columns = list(INDEX_COLUMNS[:7]) + keys + list(INDEX_COLUMNS[7:])
+    columns = list(RUN_COLUMNS) + keys + list(INDEX_COLUMNS[len(RUN_COLUMNS):])
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -374,15 +361,15 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
         lines += [spec.experiment.description.strip(), ""]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (_, label), group in group_rows(rows).items():
-        final = np.array([_num(r["final_error_rad"]) for r in group])
-        settle = [r["settling_time_s"] for r in group]
+        final = np.array([_num(r[FINAL_ERROR.key]) for r in group])
+        settle = [r[SETTLING_TIME.key] for r in group]
         settled = np.array([_num(x) for x in settle if x is not None])
-        clip = np.array([_num(r["saturated_time_s"]) for r in group])
-        peaks = np.array([[float(v) for v in r["peak_torque_applied_Nm"].split(";")]
+        clip = np.array([_num(r[SATURATED_TIME.key]) for r in group])
+        peaks = np.array([[float(v) for v in r[PEAK_TORQUE_APPLIED.key].split(";")]
                           for r in group])
         finite = np.isfinite(peaks).all(axis=1)      # a diverged run logs NaN at its last step
         peak = peaks[finite].max(axis=0) if finite.any() else None
-        statuses = sorted({r["status"] for r in group})
+        statuses = sorted({r[STATUS.key] for r in group})
 
         def stat(values, fmt):
             if not values.size:
@@ -392,14 +379,14 @@ def comparison_table(spec: ExperimentSpec, rows: list[dict]) -> str:
             return f"{fmt.format(np.median(values))} [{fmt.format(values.max())}]"
 
         not_settled = len(settle) - settled.size
-        short = all(_num(r.get("duration_s")) < FINAL_WINDOW_S * (1 - 1e-9) for r in group)
-        settle_text = (f"n/a (< {FINAL_WINDOW_S:g} s run)" if short else "not settled"
+        too_short = all(_num(r.get(DURATION.key)) < FINAL_WINDOW_S * (1 - 1e-9) for r in group)
+        settle_text = (f"n/a (< {FINAL_WINDOW_S:g} s run)" if too_short else "not settled"
                        if not settled.size else stat(settled, "{:.2f}")
                        + (f" ({not_settled} not settled)" if mc and not_settled else ""))
         cells = ([label] + [group[0].get(k, "") for k in keys] + ([str(len(group))] if mc else [])
                  + [stat(final, "{:.2e}"), settle_text,
                     "—" if peak is None else "(" + ", ".join(f"{v:.1f}" for v in peak) + ")",
-                    "(" + group[0]["torque_limit_Nm"].replace(";", ", ") + ")",
+                    "(" + group[0][TORQUE_LIMIT.key].replace(";", ", ") + ")",
                     stat(clip, "{:.3f}"), "/".join(statuses)])
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -1,5 +1,8 @@
 """The summary metrics of a run, defined once (docs/theory.md §9).
 
+numpy is imported inside the functions: the table (`METRICS`) is read by the command line,
+which starts without numpy.
+
 Both integration loops (numpy and compiled) and batches accumulate the same per-member
 figures while they run (`Accumulators`); a saved result computes them from its arrays with the
 same code (`compute_metrics`), and `metrics_from_accumulators` turns either into the summary.
@@ -11,14 +14,24 @@ same code (`compute_metrics`), and `metrics_from_accumulators` turns either into
   a run shorter than the final window has no settling time (None, shown as n/a);
 * max error after `AFTER_S` s, RMS error over all samples and joints, peak |τ_cmd| and
   |τ_applied| per joint, and the fraction (and time) of samples with any |τ_cmd,i| > τ_i^max.
+
+Each figure of the summary is one `Metric` entry of `METRICS` (its key, unit, how it
+accumulates, how `oft run` prints it, whether it is recomputed on load and whether it is a
+column of an experiment's ``index.csv``); code elsewhere names a figure by its entry
+(``summary[FINAL_ERROR.key]``), never by the key's string, and iterates `METRICS`.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 SETTLE_TOLERANCE_RAD = 1e-3
-"""Tracking-error threshold of the settling time, rad."""
+"""Tracking-error threshold of the settling time, rad (printed as "1e-3 rad" in summaries)."""
 FINAL_WINDOW_S = 2.0
 """Window of the final-error metric (and the settled-for-at-least span), s."""
 AFTER_S = 5.0
@@ -32,8 +45,114 @@ PEAK_CMD = len(STREAM_FIELDS)
 """Column of the first peak |τ_cmd|; peak |τ_applied| starts at PEAK_CMD + n."""
 
 
+def _vector(values, fmt: str | None = None) -> str:
+    """(v₁, v₂, …): `fmt` for each value, else 1 decimal above 1 and 3 significant digits below."""
+    def one(v):
+        return fmt.format(v) if fmt else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3g}")
+    return "(" + ", ".join(one(v) for v in values) + ")"
+
+
+def _parameters(values) -> str:
+    return _vector(values, "{:.3f}") if len(values) <= 8 else f"{len(values)} values"
+
+
+def settle_text(settle: float | None, duration: float) -> str:
+    """The settling time, s, or why there is none (a run shorter than the final window)."""
+    if settle is not None:
+        return f"{settle:.3f} s"
+    if duration < FINAL_WINDOW_S * (1 - 1e-9):
+        return f"n/a (the run is shorter than the {FINAL_WINDOW_S:g} s window)"
+    return "not settled"
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One figure of a run's summary (a key of `compute_metrics`' dict)."""
+
+    key: str
+    """Key in the summary dict, ``summary.json`` and ``index.csv``."""
+    unit: str
+    """Unit of the value ('' when it has none), e.g. rad, s, N·m."""
+    accumulates: str
+    """How the figure is obtained from the samples, in words."""
+    label: str = ""
+    """Row name in `oft run`'s summary ('' when the figure is not a row of its own)."""
+    show: Callable[[dict], str] | None = None
+    """The row's text from the whole summary dict (with `label`)."""
+    checked: bool = True
+    """Recomputed from ``result.npz`` and compared when a result folder is reused."""
+    index: bool = True
+    """A column of an experiment's ``index.csv`` (per-joint lists written ';'-joined)."""
+    per_joint: bool = False
+    """A list with one value per joint."""
+
+
+STATUS = Metric("status", "", "'ok', or why the run stopped (diverged, bound exceeded …)",
+                "status", lambda m: m["status"] + (f" — {m['message']}" if m["message"] else ""))
+FINAL_ERROR = Metric("final_error_rad", "rad",
+                     f"max over joints and samples of |q̃| in the last {FINAL_WINDOW_S:g} s "
+                     "(NaN for a diverged run)", f"final error (last {FINAL_WINDOW_S:g} s)",
+                     lambda m: f"{m['final_error_rad']:.3e} rad")
+SETTLING_TIME = Metric("settling_time_s", "s",
+                       "last time max |q̃| ≥ SETTLE_TOLERANCE_RAD (None: not settled)",
+                       "settling time (1e-3 rad)",
+                       lambda m: settle_text(m["settling_time_s"], m["duration_s"]))
+MAX_ERROR_AFTER = Metric("max_error_after_5s_rad", "rad",
+                         f"max over joints of |q̃| for t ≥ {AFTER_S:g} s (None: shorter run)",
+                         f"max error after {AFTER_S:g} s",
+                         lambda m: "n/a" if m["max_error_after_5s_rad"] is None
+                         else f"{m['max_error_after_5s_rad']:.3e} rad")
+RMS_ERROR = Metric("rms_error_rad", "rad", "RMS of q̃ over all samples and joints")
+PEAK_TORQUE_CMD = Metric("peak_torque_cmd_Nm", "N·m", "max |τ_cmd,i| over the samples",
+                         "peak torque commanded",
+                         lambda m: _vector(m["peak_torque_cmd_Nm"]) + " N·m", per_joint=True)
+PEAK_TORQUE_APPLIED = Metric("peak_torque_applied_Nm", "N·m",
+                             "max |τ_applied,i| over the samples", "peak torque applied",
+                             lambda m: _vector(m["peak_torque_applied_Nm"]) + " N·m",
+                             per_joint=True)
+TORQUE_LIMIT = Metric("torque_limit_Nm", "N·m", "the bound τ_i^max of the plant",
+                      "torque limit", lambda m: _vector(m["torque_limit_Nm"]) + " N·m",
+                      per_joint=True)
+SATURATED_TIME = Metric("saturated_time_s", "s", "saturated fraction × duration",
+                        "time clipped", lambda m: f"{m['saturated_time_s']:.3f} s "
+                        f"({100 * m['saturated_fraction']:.2f} %)")
+SATURATED_FRACTION = Metric("saturated_fraction", "",
+                            "fraction of samples with any |τ_cmd,i| > τ_i^max")
+THETA_TRUE = Metric("theta_true", "", "the plant's true parameters θ", "θ true",
+                    lambda m: _parameters(m["theta_true"]), index=False)
+THETA_HAT_FINAL = Metric("theta_hat_final", "", "the estimate θ̂ at the last sample", "θ̂ final",
+                         lambda m: _parameters(m["theta_hat_final"]), index=False)
+DURATION = Metric("duration_s", "s", "time of the last accumulated sample", index=False)
+WALL_TIME = Metric("wall_time_s", "s", "wall time of the simulation", checked=False)
+MESSAGE = Metric("message", "", "why the run stopped ('' when it ran to the end)",
+                 checked=False)
+
+METRICS: tuple[Metric, ...] = (STATUS, FINAL_ERROR, SETTLING_TIME, MAX_ERROR_AFTER, RMS_ERROR,
+                               PEAK_TORQUE_CMD, PEAK_TORQUE_APPLIED, TORQUE_LIMIT,
+                               SATURATED_TIME, SATURATED_FRACTION, THETA_TRUE, THETA_HAT_FINAL,
+                               DURATION, WALL_TIME, MESSAGE)
+"""Every figure of a run's summary, in the order `oft run` prints them and ``index.csv``
+writes them."""
+CHECKED_FIELDS = tuple(m.key for m in METRICS if m.checked)
+"""Summary fields recomputed from the arrays and compared when a result folder is reused."""
+
+
+def summary_rows(summary: dict) -> list[tuple[str, str]]:
+    """(label, text) of every printed figure of a summary, in `METRICS` order."""
+    return [(m.label, m.show(summary)) for m in METRICS if m.label and m.show is not None]
+
+
+def index_cells(summary: dict) -> dict:
+    """The ``index.csv`` cells of a summary: per-joint lists ';'-joined."""
+    def cell(metric: Metric):
+        value = summary[metric.key]
+        return ";".join(f"{float(v):.6g}" for v in value) if metric.per_joint else value
+    return {m.key: cell(m) for m in METRICS if m.index}
+
+
 def new_accumulators(members: int, n: int) -> np.ndarray:
     """Zeroed accumulator rows (B, 6 + 2n), with 'last step above the tolerance' = −1."""
+    import numpy as np
     acc = np.zeros((members, PEAK_CMD + 2 * n))
     acc[:, LAST_ABOVE] = -1
     return acc
@@ -41,6 +160,7 @@ def new_accumulators(members: int, n: int) -> np.ndarray:
 
 def window_starts(step_times: np.ndarray) -> tuple[int, int]:
     """(first index inside the final window, first index with t ≥ AFTER_S) of a time grid."""
+    import numpy as np
     t = np.asarray(step_times, float)
     final = int(np.flatnonzero(t >= t[-1] - FINAL_WINDOW_S)[0])
     after = np.flatnonzero(t >= AFTER_S)
@@ -50,6 +170,7 @@ def window_starts(step_times: np.ndarray) -> tuple[int, int]:
 def accumulate(acc: np.ndarray, k: int, q_err: np.ndarray, tau_cmd: np.ndarray,
                tau_applied: np.ndarray, limit: np.ndarray, k_final: int, k_after: int) -> None:
     """Add sample k (arrays (B, n)) to the accumulator rows `acc` (B, 6 + 2n) in place."""
+    import numpy as np
     n = q_err.shape[-1]
     err = np.max(np.abs(q_err), axis=1)
     acc[err >= SETTLE_TOLERANCE_RAD, LAST_ABOVE] = k
@@ -89,6 +210,7 @@ def metrics_from_accumulators(acc: np.ndarray, times: np.ndarray, last: int, ok:
     incomplete), settling_time_s, max_error_after_5s_rad, rms_error_rad, peak torques,
     torque_limit_Nm, saturated_fraction, saturated_time_s.
     """
+    import numpy as np
     n = limit.size
     end = float(times[last])
     samples = max(float(acc[SAMPLES]), 1.0)
@@ -113,6 +235,7 @@ def accumulate_series(q_err: np.ndarray, tau_cmd: np.ndarray, tau_applied: np.nd
                       limit: np.ndarray, k_final: int, k_after: int) -> np.ndarray:
     """The accumulator row of one member from whole series (T, n): equal to `accumulate`
     called for k = 0 … T−1 (vectorised over time; a test holds the two together)."""
+    import numpy as np
     n = q_err.shape[1]
     acc = new_accumulators(1, n)[0]
     err = np.max(np.abs(q_err), axis=1)
@@ -135,6 +258,7 @@ def compute_metrics(result) -> dict:
     The samples are the logged ones; a diverged run's last row (its non-finite or out-of-bound
     state, torques NaN) is left out of the accumulators, as it is in the loops.
     """
+    import numpy as np
     t = np.asarray(result.t, float)
     ok = result.status == "ok"
     rows = t.size if ok or t.size < 2 else t.size - 1

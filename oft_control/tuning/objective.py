@@ -32,6 +32,8 @@ import os
 from dataclasses import dataclass, replace
 
 from ..errors import ConfigError
+from ..results.metrics import (FINAL_ERROR, MAX_ERROR_AFTER, PEAK_TORQUE_CMD, SATURATED_FRACTION,
+                               SETTLING_TIME, TORQUE_LIMIT)
 
 SETTLE_THRESHOLD_RAD = 1e-3
 """The error bound of the settling time (docs/theory.md §9), rad."""
@@ -83,17 +85,17 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
         raise ConfigError(f"error margin {error_margin!r}: expected a fraction in [0, 1) "
                           f"(0.3: final errors above 0.7e-3 rad are penalised)")
     failed = sum(1 for m in metrics if m["status"] != "ok"
-                 or not math.isfinite(m["final_error_rad"]))
-    settle = [m["settling_time_s"] for m in metrics]
-    finals = [m["final_error_rad"] for m in metrics]
+                 or not math.isfinite(m[FINAL_ERROR.key]))
+    settle = [m[SETTLING_TIME.key] for m in metrics]
+    finals = [m[FINAL_ERROR.key] for m in metrics]
     worst_final = max((f if math.isfinite(f) else math.inf) for f in finals)
-    after5 = [m["max_error_after_5s_rad"] for m in metrics]
+    after5 = [m[MAX_ERROR_AFTER.key] for m in metrics]
     worst_after5 = None if any(a is None for a in after5) else max(after5)
-    clipped = max(m["saturated_fraction"] for m in metrics)
-    peak = [max(m["peak_torque_cmd_Nm"][j] for m in metrics)
-            for j in range(len(metrics[0]["peak_torque_cmd_Nm"]))]
+    clipped = max(m[SATURATED_FRACTION.key] for m in metrics)
+    peak = [max(m[PEAK_TORQUE_CMD.key][j] for m in metrics)
+            for j in range(len(metrics[0][PEAK_TORQUE_CMD.key]))]
     ratio = max(p / lim for m in metrics
-                for p, lim in zip(m["peak_torque_cmd_Nm"], m["torque_limit_Nm"]))
+                for p, lim in zip(m[PEAK_TORQUE_CMD.key], m[TORQUE_LIMIT.key]))
     worst_settle = None if any(s is None for s in settle) else max(settle)
     top = duration + 100.0
     if failed:

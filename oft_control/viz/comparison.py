@@ -20,6 +20,7 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from .plots import colours, joint_grid, joint_units, tolerance_text  # noqa: E402
 from ..results.storage import SETTLE_TOLERANCE_RAD, load_result  # noqa: E402
+from ..results.metrics import FINAL_ERROR, SATURATED_TIME  # noqa: E402
 
 COMPARISON_FIGURES = ("error_envelopes.png", "torque_vs_limit.png", "theta_convergence.png")
 MAX_CURVES = 12
@@ -169,12 +170,12 @@ def plot_torque_vs_limit(groups: dict[str, list[dict]]):
         env = rolling_max(frac, window)
         chatter = (np.nansum(np.abs(np.diff(frac, axis=0)), axis=0)
                    > CHATTER_TV_RATIO * np.nansum(np.abs(np.diff(env, axis=0)), axis=0))
-        label = name + _clipped_text([_num(r.get("saturated_time_s")) for r in group])
+        label = name + _clipped_text([_num(r.get(SATURATED_TIME.key)) for r in group])
         curves.append((float(np.nanmean(env)), k, label, longest.t, frac, env, chatter))
     # The busiest controllers first, so that the quieter ones are drawn on top of them.
     curves.sort(key=lambda c: -c[0] if np.isfinite(c[0]) else 0.0)
     any_chatter = False
-    for rank, (_, k, label, t, frac, env, chatter) in enumerate(curves):
+    for rank, (_, k, _label, t, frac, env, chatter) in enumerate(curves):
         for i, ax in enumerate(axes):
             if chatter[i]:
                 ax.plot(t, frac[:, i], lw=0.3, alpha=0.15, color=colors[k], zorder=1)
@@ -239,7 +240,7 @@ def plot_final_errors(rows: list[dict]):
     """Final error of every (grid point, controller), sorted: for sweeps with many points."""
     groups = _groups(rows)
     names = list(groups)
-    med = np.array([np.median([float(r["final_error_rad"]) for r in groups[k]]) for k in names])
+    med = np.array([np.median([float(r[FINAL_ERROR.key]) for r in groups[k]]) for k in names])
     order = np.argsort(med)
     fig, ax = plt.subplots(figsize=(9, max(3.0, 0.22 * len(names) + 1)), layout="constrained")
     ax.barh(np.arange(len(names)), med[order], color="tab:blue")

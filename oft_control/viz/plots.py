@@ -22,6 +22,7 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from ..results.storage import SETTLE_TOLERANCE_RAD, compute_metrics  # noqa: E402
 from ..results.sim_result import SimResult  # noqa: E402
+from ..results.metrics import SATURATED_FRACTION, SATURATED_TIME, SETTLING_TIME  # noqa: E402
 
 FIGURE_NAMES = ("tracking.png", "tracking_error.png", "parameters.png", "torques.png")
 SMALL_MULTIPLES_MAX = 12
@@ -140,7 +141,7 @@ def plot_tracking_error(r: SimResult):
         lin.axhline(s * SETTLE_TOLERANCE_RAD, color="r", ls="--", lw=0.8)
     threshold = lg.axhline(SETTLE_TOLERANCE_RAD, color="r", ls="--", lw=1,
                            label=f"threshold {tol}")
-    settling = compute_metrics(r)["settling_time_s"]
+    settling = compute_metrics(r)[SETTLING_TIME.key]
     if settling is None:
         marker = Line2D([], [], color="none", label="not settled")
         status = "not settled"
@@ -281,9 +282,9 @@ def plot_torques(r: SimResult):
     m = compute_metrics(r)
     span = float(r.t[-1] - r.t[0]) if len(r.t) > 1 else 1.0
     title = "Joint torques"
-    if m["saturated_time_s"] > 0:
-        title += (f": command clipped {m['saturated_time_s']:.3f} s "
-                  f"({100 * m['saturated_fraction']:.2f} % of the run, shaded)")
+    if m[SATURATED_TIME.key] > 0:
+        title += (f": command clipped {m[SATURATED_TIME.key]:.3f} s "
+                  f"({100 * m[SATURATED_FRACTION.key]:.2f} % of the run, shaded)")
     fig, axes = joint_grid(n, title)
     clip_total = 0.0
     for i, ax in enumerate(axes):

@@ -41,3 +41,47 @@ def test_per_sample_accumulation_equals_the_series_form(rng):
 ])
 def test_settled_means_below_the_tolerance_for_the_final_window(last_above, end, ok, expected):
     assert settling_time(last_above, end, ok) == expected
+
+
+def test_the_metric_table_names_every_summary_figure():
+    """`METRICS` holds exactly the keys `compute_metrics` returns (a new figure without an
+    entry, or an entry without a figure, fails), each once."""
+    from types import SimpleNamespace
+
+    from oft_control.results.metrics import METRICS, compute_metrics
+
+    t = np.linspace(0, 3.0, 31)
+    err = np.full((31, 2), 2e-4)
+    result = SimpleNamespace(t=t, status="ok", message="", tracking_error=err,
+                             torque_limit=np.array([5.0, 5.0]), tau_cmd=np.ones((31, 2)),
+                             tau_applied=np.ones((31, 2)), theta_true=np.ones(3),
+                             theta_hat=np.ones((31, 3)), wall_time_s=0.1)
+    keys = [m.key for m in METRICS]
+    assert len(keys) == len(set(keys))
+    assert set(compute_metrics(result)) == set(keys)
+
+
+def test_summary_rows_print_as_oft_run_always_printed():
+    """The rows generated from the table read as `oft run`'s summary did before it (the README's
+    sample output: "peak torque commanded     (85.3, 9.4) N·m", "time clipped  0.000 s (0.00 %)")."""
+    from oft_control.results.metrics import index_cells, summary_rows
+
+    m = {"status": "ok", "message": "", "final_error_rad": 1.234e-4, "settling_time_s": None,
+         "max_error_after_5s_rad": None, "rms_error_rad": 1e-4,
+         "peak_torque_cmd_Nm": [85.31, 9.4], "peak_torque_applied_Nm": [85.31, 0.0123],
+         "torque_limit_Nm": [150.0, 15.0], "saturated_time_s": 0.0, "saturated_fraction": 0.0,
+         "theta_true": [1.0, 2.0], "theta_hat_final": list(range(9)), "duration_s": 1.0,
+         "wall_time_s": 0.5}
+    assert summary_rows(m) == [
+        ("status", "ok"), ("final error (last 2 s)", "1.234e-04 rad"),
+        ("settling time (1e-3 rad)", "n/a (the run is shorter than the 2 s window)"),
+        ("max error after 5 s", "n/a"), ("peak torque commanded", "(85.3, 9.4) N·m"),
+        ("peak torque applied", "(85.3, 0.0123) N·m"), ("torque limit", "(150.0, 15.0) N·m"),
+        ("time clipped", "0.000 s (0.00 %)"), ("θ true", "(1.000, 2.000)"),
+        ("θ̂ final", "9 values")]
+    m.update(status="diverged", message="|q| > 1e3", settling_time_s=None, duration_s=20.0)
+    assert dict(summary_rows(m))["status"] == "diverged — |q| > 1e3"
+    assert dict(summary_rows(m))["settling time (1e-3 rad)"] == "not settled"
+    cells = index_cells({**m, "message": ""})
+    assert cells["peak_torque_cmd_Nm"] == "85.31;9.4" and cells["status"] == "diverged"
+    assert "theta_true" not in cells and "duration_s" not in cells
