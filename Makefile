@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 WARM   := $(VENV)/.kernels-warm
 
-.PHONY: demo test bench clean browser
+.PHONY: demo test lint bench clean browser
 
 # The browser tests render the animation in headless Chromium (Debian packages chromium and
 # chromium-driver). Installed here when missing: as root directly, otherwise with passwordless
@@ -29,8 +29,13 @@ demo: $(WARM)
 	$(BIN)/oft run
 	@echo "make demo: done. For the README's commands, activate the venv in your shell: source $(VENV)/bin/activate"
 
-test: $(WARM) browser
+test: $(WARM) browser lint
 	$(BIN)/python -m pytest -q
+
+# ruff and mypy, configured in pyproject.toml ([tool.ruff], [tool.mypy]); fails on any finding.
+lint: $(STAMP)
+	$(BIN)/ruff check oft_control
+	$(BIN)/mypy
 
 browser:
 	@if [ ! -x $(CHROMIUM) ]; then \

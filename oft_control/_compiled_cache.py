@@ -36,7 +36,7 @@ def cache_dir(source: Path) -> Path | None:
     or None when it has none (e.g. nowhere writable)."""
     from numba.core import caching
 
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")  # noqa: B009
     code = compile("def f():\n    pass\n", str(source), "exec").co_consts[0]
     probe = types.FunctionType(code, {})
     for locator_class in impl._locator_classes:

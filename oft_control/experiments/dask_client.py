@@ -155,9 +155,9 @@ def completed(client, futures, worker_timeout: float = WORKER_TIMEOUT_S,
     pending, lonely_since = list(futures), None
     while pending:
         try:
-            done, not_done = wait(pending, timeout=poll, return_when="FIRST_COMPLETED")
+            done, _ = wait(pending, timeout=poll, return_when="FIRST_COMPLETED")
         except TimeoutError:
-            done, not_done = set(), pending
+            done = set()
         yield from [f for f in pending if f in done]           # submission order
         pending = [f for f in pending if f not in done]
         if done or not pending:
