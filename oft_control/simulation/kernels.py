@@ -15,7 +15,6 @@ The steps mirror `loop_numpy.NumpyLoop`: `_finish_step` (RK4 combination and div
 (`record`). The arithmetic follows the numpy loop operation by operation; only the small
 matrix–vector products sum in another order, so the two agree to rounding (≈ 1e-13 rad over
 a 20 s run), and a batch member equals its single run bit for bit.
-numba is a dependency; without it `available()` is False and the simulator uses numpy.
 """
 
 from __future__ import annotations
@@ -25,8 +24,10 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from ..errors import ConfigError
+from ..model.friction import friction_torque_flat
 from ..results.metrics import (AFTER, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
                                SETTLE_TOLERANCE_RAD, SUM_SQ)
 
@@ -40,23 +41,8 @@ from .sensor import MeasurementNoise, SensorModel
 
 log = logging.getLogger(__name__)
 
-try:  # pragma: no cover - exercised when numba is missing
-    import numba
-    _HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    _HAVE_NUMBA = False
-
-
-def available() -> bool:
-    """True when numba can be imported."""
-    return _HAVE_NUMBA
-
-
 def unsupported(controllers, plant=None) -> str:
     """Why the kernel cannot run these controllers on this plant ('' when it can)."""
-    if not _HAVE_NUMBA:
-        return "numba is not installed"
     bad = sorted({type(c).__name__ for c in controllers if c.kernel_parameters() is None})
     if bad:
         return f"the kernel implements the OFT law only (Controller.kernel_parameters), not {bad}"
@@ -122,333 +108,329 @@ def log_offsets(n: int, nz: int) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
 
 
-if _HAVE_NUMBA:
-    from numba import njit
 
-    from ..model.friction import friction_torque_flat
+@njit(cache=True)
+def _wo(ci, name):
+    return ci[WORK_OFFSETS + name]
 
-    @njit(cache=True)
-    def _wo(ci, name):
-        return ci[WORK_OFFSETS + name]
+@njit(cache=True)
+def _control(ci, f, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th, need_tau):
+    """ż (at f[o_zd:]) of one member at grid index gi, and τ (at f[o_tau:]) when
+    `need_tau` (a sampled-data stage holds τ and needs ż only).
 
-    @njit(cache=True)
-    def _control(ci, f, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th, need_tau):
-        """ż (at f[o_zd:]) of one member at grid index gi, and τ (at f[o_tau:]) when
-        `need_tau` (a sampled-data stage holds τ and needs ż only).
-
-        One pass over the rows of Y_d and Ẏ_d (row-major n × p, read contiguously) forms
-        Yᵀq̃ for θ̂ and ż_θ = −Ẏ_dᵀq̃ − ξ Y_dᵀ(tanh ϑ − tanh σq̃) together."""
-        n, p = ci[N], ci[P]
-        rr = ci[O_REF] + gi * ci[WR]
-        oy = rr + n
-        oyd = oy + n * p
-        # par: kth(n) ksig(n) sigma A(n) Bf(n) gamma(p) xi theta_model(p) limit(n)
-        kth, ksig, sig = par, par + n, par + 2 * n
-        pa, pb = sig + 1, sig + 1 + n
-        gam = pb + n
-        xi = gam + p
-        thm = xi + 1
-        sigma = f[sig]
+    One pass over the rows of Y_d and Ẏ_d (row-major n × p, read contiguously) forms
+    Yᵀq̃ for θ̂ and ż_θ = −Ẏ_dᵀq̃ − ξ Y_dᵀ(tanh ϑ − tanh σq̃) together."""
+    n, p = ci[N], ci[P]
+    rr = ci[O_REF] + gi * ci[WR]
+    oy = rr + n
+    oyd = oy + n * p
+    # par: kth(n) ksig(n) sigma A(n) Bf(n) gamma(p) xi theta_model(p) limit(n)
+    kth, ksig, sig = par, par + n, par + 2 * n
+    pa, pb = sig + 1, sig + 1 + n
+    gam = pb + n
+    xi = gam + p
+    thm = xi + 1
+    sigma = f[sig]
+    for j in range(n):
+        e = f[rr + j] - f[o_qm + j]
+        f[o_e + j] = e
+        tf = np.tanh(f[o_z + j] + f[pb + j] * e)
+        te = np.tanh(sigma * e)
+        f[o_tf + j] = tf
+        f[o_te + j] = te
+        f[o_zd + j] = -f[pa + j] * tf
+    if ci[ADAPTIVE]:
+        x = f[xi]
+        ozt = o_zd + n
+        for l in range(p):
+            f[o_th + l] = 0.0
+            f[ozt + l] = 0.0
         for j in range(n):
-            e = f[rr + j] - f[o_qm + j]
-            f[o_e + j] = e
-            tf = np.tanh(f[o_z + j] + f[pb + j] * e)
-            te = np.tanh(sigma * e)
-            f[o_tf + j] = tf
-            f[o_te + j] = te
-            f[o_zd + j] = -f[pa + j] * tf
-        if ci[ADAPTIVE]:
-            x = f[xi]
-            ozt = o_zd + n
+            ej = f[o_e + j]
+            dj = x * (f[o_tf + j] - f[o_te + j])
+            ry, ryd = oy + j * p, oyd + j * p
             for l in range(p):
-                f[o_th + l] = 0.0
-                f[ozt + l] = 0.0
-            for j in range(n):
-                ej = f[o_e + j]
-                dj = x * (f[o_tf + j] - f[o_te + j])
-                ry, ryd = oy + j * p, oyd + j * p
-                for l in range(p):
-                    y = f[ry + l]
-                    f[o_th + l] += y * ej
-                    f[ozt + l] -= f[ryd + l] * ej + y * dj
-            if not need_tau:
-                return
-            for l in range(p):
-                f[o_th + l] = f[gam + l] * (f[o_th + l] + f[o_z + n + l])
-        elif not need_tau:
+                y = f[ry + l]
+                f[o_th + l] += y * ej
+                f[ozt + l] -= f[ryd + l] * ej + y * dj
+        if not need_tau:
             return
-        else:
-            for l in range(p):
-                f[o_th + l] = f[thm + l]
-        for j in range(n):
-            acc = 0.0
-            ry = oy + j * p
-            for l in range(p):
-                acc += f[ry + l] * f[o_th + l]
-            f[o_tau + j] = acc + (f[kth + j] * f[o_tf + j] + f[ksig + j] * f[o_te + j])
+        for l in range(p):
+            f[o_th + l] = f[gam + l] * (f[o_th + l] + f[o_z + n + l])
+    elif not need_tau:
+        return
+    else:
+        for l in range(p):
+            f[o_th + l] = f[thm + l]
+    for j in range(n):
+        acc = 0.0
+        ry = oy + j * p
+        for l in range(p):
+            acc += f[ry + l] * f[o_th + l]
+        f[o_tau + j] = acc + (f[kth + j] * f[o_tf + j] + f[ksig + j] * f[o_te + j])
 
-    @njit(cache=True)
-    def _plant_input(ci, f, o_tau, pvs, pta, lim):
-        """τ_a = sat(τ) − τ_f(v_stage) into the plant's torque input (one member); τ_f is the
-        plant friction's own compiled law (`friction.friction_torque_flat`)."""
-        n = ci[N]
+@njit(cache=True)
+def _plant_input(ci, f, o_tau, pvs, pta, lim):
+    """τ_a = sat(τ) − τ_f(v_stage) into the plant's torque input (one member); τ_f is the
+    plant friction's own compiled law (`friction.friction_torque_flat`)."""
+    n = ci[N]
+    if ci[FRICTION]:
+        friction_torque_flat(f, ci[O_FRIC], n, f, pvs, f, pta)
+        for j in range(n):
+            t = f[o_tau + j]
+            f[pta + j] = min(max(t, -f[lim + j]), f[lim + j]) - f[pta + j]
+    else:
+        for j in range(n):
+            t = f[o_tau + j]
+            f[pta + j] = min(max(t, -f[lim + j]), f[lim + j])
+
+@njit(cache=True)
+def _log_row(ci, f, w, b, k, o_tc, lim, o_qm, blank):
+    """Append log row of step k for member b (τ_cmd from o_tc and its clip as τ_a, or NaN
+    when `blank`)."""
+    n, nz, nb = ci[N], ci[NZ], ci[B]
+    row = int(f[w + _wo(ci, W_NROW)])
+    lg = ci[O_LOG] + (row * nb + b) * ci[WL]
+    oq, ov, oz = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z)
+    for j in range(n):
+        f[lg + j] = f[oq + j]
+        f[lg + n + j] = f[ov + j]
+        f[lg + 2 * n + nz + j] = np.nan if blank else f[o_tc + j]
+        f[lg + 3 * n + nz + j] = (np.nan if blank else
+                                  min(max(f[o_tc + j], -f[lim + j]), f[lim + j]))
+        f[lg + 4 * n + nz + j] = f[o_qm + j]
+    for j in range(nz):
+        f[lg + 2 * n + j] = f[oz + j]
+    f[ci[O_LOGK] + row * nb + b] = k
+    f[w + _wo(ci, W_NROW)] = row + 1
+
+@njit(cache=True)
+def _finish_z(ci, f, w) -> bool:
+    """z ← z + h/6 (ż₁ + 2ż₂ + 2ż₃ + ż₄) from the stored stage derivatives; False if not
+    finite."""
+    nz, h = ci[NZ], f[S_H]
+    oz, ozd = w + _wo(ci, W_Z), w + _wo(ci, W_ZD)
+    ok = True
+    for j in range(nz):
+        zn = f[oz + j] + (h / 6) * (f[ozd + j] + 2 * f[ozd + nz + j]
+                                    + 2 * f[ozd + 2 * nz + j] + f[ozd + 3 * nz + j])
+        f[oz + j] = zn
+        if not np.isfinite(zn):
+            ok = False
+    return ok
+
+@njit(cache=True)
+def _within_bound(ci, f, w, k) -> bool:
+    """max_j |q_d,j(t_k) − q_j| ≤ the error bound and v finite (the divergence check)."""
+    oq, ov = w + _wo(ci, W_Q), w + _wo(ci, W_V)
+    ok = True
+    err = 0.0
+    for j in range(ci[N]):
+        ej = abs(f[ci[O_REF] + 2 * k * ci[WR] + j] - f[oq + j])
+        if not ej <= err:
+            err = ej if not np.isnan(ej) else np.inf
+        if not np.isfinite(f[ov + j]):
+            ok = False
+    return ok and err <= f[S_BOUND]
+
+@njit(cache=True)
+def _finish_step(ci, f, w, b, k, a_in) -> bool:
+    """Finish step k − 1 of member b with a₄ = a_in: RK4 combination; False if diverged."""
+    n, h = ci[N], f[S_H]
+    oq, ov, oa = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_A)
+    for j in range(n):
+        v1 = f[ov + j]
+        a1, a2, a3 = f[oa + j], f[oa + n + j], f[oa + 2 * n + j]
+        a4 = a_in[b * n + j]
+        v2 = v1 + 0.5 * h * a1         # v2, v3, v4 recomputed exactly as they were formed
+        v3 = v1 + 0.5 * h * a2
+        v4 = v1 + h * a3
+        f[oq + j] = f[oq + j] + (h / 6) * (v1 + 2 * v2 + 2 * v3 + v4)
+        f[ov + j] = v1 + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
+    z_ok = _finish_z(ci, f, w)
+    return _within_bound(ci, f, w, k) and z_ok
+
+@njit(cache=True)
+def _read_sensor(ci, f, w, b, jj):
+    """Reading of sample jj into the held q_meas: Q(q) + n_jj through the delay line."""
+    n, d = ci[N], ci[D]
+    qstep = f[S_QSTEP]
+    oq, oqm, ohist = w + _wo(ci, W_Q), w + _wo(ci, W_QM), w + _wo(ci, W_HIST)
+    slot = jj % (d + 1)
+    noise = ci[O_NOISE] + ((jj % ci[CHUNK]) * ci[B] + b) * n
+    for j in range(n):
+        y = f[oq + j]
+        if qstep > 0.0:
+            y = np.round(y / qstep) * qstep
+        f[ohist + slot * n + j] = y + f[noise + j]
+    use = (jj - d) % (d + 1) if jj >= d else 0
+    for j in range(n):
+        f[oqm + j] = f[ohist + use * n + j]
+
+@njit(cache=True)
+def _accumulate(ci, f, w, b, k, lim):
+    """`metrics.accumulate` of step k for member b (τ_cmd in the work row, τ_a its clip);
+    the columns are those of `metrics.STREAM_FIELDS` (compile-time constants)."""
+    n = ci[N]
+    mt = ci[O_MET] + b * ci[WM]
+    oq, otc = w + _wo(ci, W_Q), w + _wo(ci, W_TC)
+    err = 0.0
+    sq = 0.0
+    sat = False
+    for j in range(n):
+        ej = f[ci[O_REF] + 2 * k * ci[WR] + j] - f[oq + j]
+        sq += ej * ej
+        if abs(ej) > err:
+            err = abs(ej)
+        tcj = abs(f[otc + j])
+        if tcj > f[lim + j]:
+            sat = True
+        if tcj > f[mt + PEAK_CMD + j]:
+            f[mt + PEAK_CMD + j] = tcj
+        taj = abs(min(max(f[otc + j], -f[lim + j]), f[lim + j]))
+        if taj > f[mt + PEAK_CMD + n + j]:
+            f[mt + PEAK_CMD + n + j] = taj
+    if err >= f[S_TOL]:
+        f[mt + LAST_ABOVE] = k
+    f[mt + SUM_SQ] += sq
+    if k >= ci[K_FINAL] and err > f[mt + FINAL]:
+        f[mt + FINAL] = err
+    if k >= ci[K_AFTER] and err > f[mt + AFTER]:
+        f[mt + AFTER] = err
+    if sat:
+        f[mt + SATURATED] += 1
+    f[mt + SAMPLES] += 1
+
+@njit(cache=True)
+def _step_start(ci, f, w, b, k, par, pqs, pvs, pta, lim):
+    """Stage 0 of step k (state at t_k): sensor, law, plant input, metrics, log."""
+    n, nz, m = ci[N], ci[NZ], ci[M]
+    oq, ov, oz, ozs = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z), w + _wo(ci, W_ZS)
+    otc, ozd, oqm = w + _wo(ci, W_TC), w + _wo(ci, W_ZD), w + _wo(ci, W_QM)
+    oe, otf, ote, oth = w + _wo(ci, W_E), w + _wo(ci, W_TF), w + _wo(ci, W_TE), w + _wo(ci, W_TH)
+    for j in range(n):
+        f[pqs + j] = f[oq + j]
+        f[pvs + j] = f[ov + j]
+    for j in range(nz):
+        f[ozs + j] = f[oz + j]
+    gi = 2 * (k - k % m) if m and ci[HOLD_REF] else 2 * k
+    if m and k % m == 0:
+        _read_sensor(ci, f, w, b, k // m)
+        _control(ci, f, par, gi, oqm, ozs, otc, ozd, oe, otf, ote, oth, True)
+        _plant_input(ci, f, otc, pvs, pta, lim)
+    elif m:
+        _control(ci, f, par, gi, oqm, ozs, w + _wo(ci, W_TX), ozd, oe, otf, ote, oth, False)
+        if ci[FRICTION]:                       # held τ, friction of the new velocity
+            _plant_input(ci, f, otc, pvs, pta, lim)
+    else:
+        _control(ci, f, par, gi, pqs, ozs, otc, ozd, oe, otf, ote, oth, True)
+        _plant_input(ci, f, otc, pvs, pta, lim)
+    if ci[STREAMING]:
+        _accumulate(ci, f, w, b, k, lim)
+    if ci[KEEP_LOG] and (k % ci[LOG_EVERY] == 0 or k == ci[STEPS]):
+        _log_row(ci, f, w, b, k, otc, lim, oqm if m else oq, False)
+
+@njit(cache=True)
+def _next_stage(ci, f, w, b, k, s, par, pqs, pvs, pta, lim, a_in):
+    """Stage s = 1…3 of step k: store a_s, form the stage-(s+1) state, evaluate the law."""
+    n, nz, m = ci[N], ci[NZ], ci[M]
+    h = f[S_H]
+    oq, ov, oz, ozs = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z), w + _wo(ci, W_ZS)
+    oa, ozd = w + _wo(ci, W_A), w + _wo(ci, W_ZD)
+    oe, otf, ote, oth = w + _wo(ci, W_E), w + _wo(ci, W_TF), w + _wo(ci, W_TE), w + _wo(ci, W_TH)
+    for j in range(n):
+        f[oa + (s - 1) * n + j] = a_in[b * n + j]
+    c = h if s == 3 else 0.5 * h
+    for j in range(n):                 # v_s is the stage-s velocity still in the input
+        vsj = f[pvs + j]
+        f[pqs + j] = f[oq + j] + c * vsj
+        f[pvs + j] = f[ov + j] + c * a_in[b * n + j]
+    for j in range(nz):
+        f[ozs + j] = f[oz + j] + c * f[ozd + (s - 1) * nz + j]
+    gi = 2 * k + (2 if s == 3 else 1)
+    if m and ci[HOLD_REF]:
+        gi = 2 * (k - k % m)
+    if m:
+        _control(ci, f, par, gi, w + _wo(ci, W_QM), ozs, w + _wo(ci, W_TX), ozd + s * nz,
+                 oe, otf, ote, oth, False)
         if ci[FRICTION]:
-            friction_torque_flat(f, ci[O_FRIC], n, f, pvs, f, pta)
-            for j in range(n):
-                t = f[o_tau + j]
-                f[pta + j] = min(max(t, -f[lim + j]), f[lim + j]) - f[pta + j]
-        else:
-            for j in range(n):
-                t = f[o_tau + j]
-                f[pta + j] = min(max(t, -f[lim + j]), f[lim + j])
+            _plant_input(ci, f, w + _wo(ci, W_TC), pvs, pta, lim)
+    else:
+        # τ_cmd of the step start stays in W_TC for the log; stages use the scratch W_TX
+        _control(ci, f, par, gi, pqs, ozs, w + _wo(ci, W_TX), ozd + s * nz, oe, otf, ote, oth,
+                 True)
+        _plant_input(ci, f, w + _wo(ci, W_TX), pvs, pta, lim)
 
-    @njit(cache=True)
-    def _log_row(ci, f, w, b, k, o_tc, lim, o_qm, blank):
-        """Append log row of step k for member b (τ_cmd from o_tc and its clip as τ_a, or NaN
-        when `blank`)."""
-        n, nz, nb = ci[N], ci[NZ], ci[B]
-        row = int(f[w + _wo(ci, W_NROW)])
-        lg = ci[O_LOG] + (row * nb + b) * ci[WL]
-        oq, ov, oz = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z)
-        for j in range(n):
-            f[lg + j] = f[oq + j]
-            f[lg + n + j] = f[ov + j]
-            f[lg + 2 * n + nz + j] = np.nan if blank else f[o_tc + j]
-            f[lg + 3 * n + nz + j] = (np.nan if blank else
-                                      min(max(f[o_tc + j], -f[lim + j]), f[lim + j]))
-            f[lg + 4 * n + nz + j] = f[o_qm + j]
-        for j in range(nz):
-            f[lg + 2 * n + j] = f[oz + j]
-        f[ci[O_LOGK] + row * nb + b] = k
-        f[w + _wo(ci, W_NROW)] = row + 1
+@njit(cache=True)
+def _stage(k, s, ci, f, a_in):
+    """Stage s (0…3) of step k for every member; returns the number of live members.
 
-    @njit(cache=True)
-    def _finish_z(ci, f, w) -> bool:
-        """z ← z + h/6 (ż₁ + 2ż₂ + 2ż₃ + ż₄) from the stored stage derivatives; False if not
-        finite."""
-        nz, h = ci[NZ], f[S_H]
-        oz, ozd = w + _wo(ci, W_Z), w + _wo(ci, W_ZD)
-        ok = True
-        for j in range(nz):
-            zn = f[oz + j] + (h / 6) * (f[ozd + j] + 2 * f[ozd + nz + j]
-                                        + 2 * f[ozd + 2 * nz + j] + f[ozd + 3 * nz + j])
-            f[oz + j] = zn
-            if not np.isfinite(zn):
-                ok = False
-        return ok
-
-    @njit(cache=True)
-    def _within_bound(ci, f, w, k) -> bool:
-        """max_j |q_d,j(t_k) − q_j| ≤ the error bound and v finite (the divergence check)."""
-        oq, ov = w + _wo(ci, W_Q), w + _wo(ci, W_V)
-        ok = True
-        err = 0.0
-        for j in range(ci[N]):
-            ej = abs(f[ci[O_REF] + 2 * k * ci[WR] + j] - f[oq + j])
-            if not ej <= err:
-                err = ej if not np.isnan(ej) else np.inf
-            if not np.isfinite(f[ov + j]):
-                ok = False
-        return ok and err <= f[S_BOUND]
-
-    @njit(cache=True)
-    def _finish_step(ci, f, w, b, k, a_in) -> bool:
-        """Finish step k − 1 of member b with a₄ = a_in: RK4 combination; False if diverged."""
-        n, h = ci[N], f[S_H]
-        oq, ov, oa = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_A)
-        for j in range(n):
-            v1 = f[ov + j]
-            a1, a2, a3 = f[oa + j], f[oa + n + j], f[oa + 2 * n + j]
-            a4 = a_in[b * n + j]
-            v2 = v1 + 0.5 * h * a1         # v2, v3, v4 recomputed exactly as they were formed
-            v3 = v1 + 0.5 * h * a2
-            v4 = v1 + h * a3
-            f[oq + j] = f[oq + j] + (h / 6) * (v1 + 2 * v2 + 2 * v3 + v4)
-            f[ov + j] = v1 + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
-        z_ok = _finish_z(ci, f, w)
-        return _within_bound(ci, f, w, k) and z_ok
-
-    @njit(cache=True)
-    def _read_sensor(ci, f, w, b, jj):
-        """Reading of sample jj into the held q_meas: Q(q) + n_jj through the delay line."""
-        n, d = ci[N], ci[D]
-        qstep = f[S_QSTEP]
-        oq, oqm, ohist = w + _wo(ci, W_Q), w + _wo(ci, W_QM), w + _wo(ci, W_HIST)
-        slot = jj % (d + 1)
-        noise = ci[O_NOISE] + ((jj % ci[CHUNK]) * ci[B] + b) * n
-        for j in range(n):
-            y = f[oq + j]
-            if qstep > 0.0:
-                y = np.round(y / qstep) * qstep
-            f[ohist + slot * n + j] = y + f[noise + j]
-        use = (jj - d) % (d + 1) if jj >= d else 0
-        for j in range(n):
-            f[oqm + j] = f[ohist + use * n + j]
-
-    @njit(cache=True)
-    def _accumulate(ci, f, w, b, k, lim):
-        """`metrics.accumulate` of step k for member b (τ_cmd in the work row, τ_a its clip);
-        the columns are those of `metrics.STREAM_FIELDS` (compile-time constants)."""
-        n = ci[N]
-        mt = ci[O_MET] + b * ci[WM]
-        oq, otc = w + _wo(ci, W_Q), w + _wo(ci, W_TC)
-        err = 0.0
-        sq = 0.0
-        sat = False
-        for j in range(n):
-            ej = f[ci[O_REF] + 2 * k * ci[WR] + j] - f[oq + j]
-            sq += ej * ej
-            if abs(ej) > err:
-                err = abs(ej)
-            tcj = abs(f[otc + j])
-            if tcj > f[lim + j]:
-                sat = True
-            if tcj > f[mt + PEAK_CMD + j]:
-                f[mt + PEAK_CMD + j] = tcj
-            taj = abs(min(max(f[otc + j], -f[lim + j]), f[lim + j]))
-            if taj > f[mt + PEAK_CMD + n + j]:
-                f[mt + PEAK_CMD + n + j] = taj
-        if err >= f[S_TOL]:
-            f[mt + LAST_ABOVE] = k
-        f[mt + SUM_SQ] += sq
-        if k >= ci[K_FINAL] and err > f[mt + FINAL]:
-            f[mt + FINAL] = err
-        if k >= ci[K_AFTER] and err > f[mt + AFTER]:
-            f[mt + AFTER] = err
-        if sat:
-            f[mt + SATURATED] += 1
-        f[mt + SAMPLES] += 1
-
-    @njit(cache=True)
-    def _step_start(ci, f, w, b, k, par, pqs, pvs, pta, lim):
-        """Stage 0 of step k (state at t_k): sensor, law, plant input, metrics, log."""
-        n, nz, m = ci[N], ci[NZ], ci[M]
-        oq, ov, oz, ozs = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z), w + _wo(ci, W_ZS)
-        otc, ozd, oqm = w + _wo(ci, W_TC), w + _wo(ci, W_ZD), w + _wo(ci, W_QM)
-        oe, otf, ote, oth = w + _wo(ci, W_E), w + _wo(ci, W_TF), w + _wo(ci, W_TE), w + _wo(ci, W_TH)
-        for j in range(n):
-            f[pqs + j] = f[oq + j]
-            f[pvs + j] = f[ov + j]
-        for j in range(nz):
-            f[ozs + j] = f[oz + j]
-        gi = 2 * (k - k % m) if m and ci[HOLD_REF] else 2 * k
-        if m and k % m == 0:
-            _read_sensor(ci, f, w, b, k // m)
-            _control(ci, f, par, gi, oqm, ozs, otc, ozd, oe, otf, ote, oth, True)
-            _plant_input(ci, f, otc, pvs, pta, lim)
-        elif m:
-            _control(ci, f, par, gi, oqm, ozs, w + _wo(ci, W_TX), ozd, oe, otf, ote, oth, False)
-            if ci[FRICTION]:                       # held τ, friction of the new velocity
-                _plant_input(ci, f, otc, pvs, pta, lim)
-        else:
-            _control(ci, f, par, gi, pqs, ozs, otc, ozd, oe, otf, ote, oth, True)
-            _plant_input(ci, f, otc, pvs, pta, lim)
-        if ci[STREAMING]:
-            _accumulate(ci, f, w, b, k, lim)
-        if ci[KEEP_LOG] and (k % ci[LOG_EVERY] == 0 or k == ci[STEPS]):
-            _log_row(ci, f, w, b, k, otc, lim, oqm if m else oq, False)
-
-    @njit(cache=True)
-    def _next_stage(ci, f, w, b, k, s, par, pqs, pvs, pta, lim, a_in):
-        """Stage s = 1…3 of step k: store a_s, form the stage-(s+1) state, evaluate the law."""
-        n, nz, m = ci[N], ci[NZ], ci[M]
-        h = f[S_H]
-        oq, ov, oz, ozs = w + _wo(ci, W_Q), w + _wo(ci, W_V), w + _wo(ci, W_Z), w + _wo(ci, W_ZS)
-        oa, ozd = w + _wo(ci, W_A), w + _wo(ci, W_ZD)
-        oe, otf, ote, oth = w + _wo(ci, W_E), w + _wo(ci, W_TF), w + _wo(ci, W_TE), w + _wo(ci, W_TH)
-        for j in range(n):
-            f[oa + (s - 1) * n + j] = a_in[b * n + j]
-        c = h if s == 3 else 0.5 * h
-        for j in range(n):                 # v_s is the stage-s velocity still in the input
-            vsj = f[pvs + j]
-            f[pqs + j] = f[oq + j] + c * vsj
-            f[pvs + j] = f[ov + j] + c * a_in[b * n + j]
-        for j in range(nz):
-            f[ozs + j] = f[oz + j] + c * f[ozd + (s - 1) * nz + j]
-        gi = 2 * k + (2 if s == 3 else 1)
-        if m and ci[HOLD_REF]:
-            gi = 2 * (k - k % m)
-        if m:
-            _control(ci, f, par, gi, w + _wo(ci, W_QM), ozs, w + _wo(ci, W_TX), ozd + s * nz,
-                     oe, otf, ote, oth, False)
-            if ci[FRICTION]:
-                _plant_input(ci, f, w + _wo(ci, W_TC), pvs, pta, lim)
-        else:
-            # τ_cmd of the step start stays in W_TC for the log; stages use the scratch W_TX
-            _control(ci, f, par, gi, pqs, ozs, w + _wo(ci, W_TX), ozd + s * nz, oe, otf, ote, oth,
-                     True)
-            _plant_input(ci, f, w + _wo(ci, W_TX), pvs, pta, lim)
-
-    @njit(cache=True)
-    def _stage(k, s, ci, f, a_in):
-        """Stage s (0…3) of step k for every member; returns the number of live members.
-
-        s = 0 first finishes step k − 1 with a_in = a₄ (when k > 0), checks divergence, then
-        evaluates the step-start stage; s = 1…3 store a_s = a_in and evaluate stage s + 1.
-        Afterwards the plant input (q, v, τ_a of every member) holds the next ABA's arguments.
-        """
-        n, nb = ci[N], ci[B]
-        live = 0
-        for b in range(nb):
-            w = ci[O_W] + b * ci[WW]
-            if f[w + _wo(ci, W_ALIVE)] == 0.0:
-                continue
-            par = ci[O_PAR] + b * ci[WP]
-            lim = par + 4 * n + 2 * ci[P] + 2
-            pqs = ci[O_PL] + b * n             # plant input: q, v, τ_a of every member
-            pvs = pqs + nb * n
-            pta = pvs + nb * n
-            if s == 0:
-                if k > 0 and not _finish_step(ci, f, w, b, k, a_in):
-                    f[w + _wo(ci, W_ALIVE)] = 0.0
-                    f[w + _wo(ci, W_LAST)] = k
-                    if ci[KEEP_LOG]:
-                        qm = w + _wo(ci, W_QM if ci[M] else W_Q)
-                        _log_row(ci, f, w, b, k, pta, lim, qm, True)
-                    continue
-                _step_start(ci, f, w, b, k, par, pqs, pvs, pta, lim)
-            else:
-                _next_stage(ci, f, w, b, k, s, par, pqs, pvs, pta, lim, a_in)
-            live += 1
-        return live
-
-
-    @njit(cache=True)
-    def _set_external_state(ci, f, w, k, q_new, v_new) -> bool:
-        """Finish step k − 1 when another engine integrated the plant: its (q, v), z by the RK4
-        combination of the stored stage derivatives; False if diverged (as `_finish_step`)."""
-        oq, ov = w + _wo(ci, W_Q), w + _wo(ci, W_V)
-        for j in range(ci[N]):
-            f[oq + j] = q_new[j]
-            f[ov + j] = v_new[j]
-        z_ok = _finish_z(ci, f, w)
-        return _within_bound(ci, f, w, k) and z_ok
-
-    @njit(cache=True)
-    def _stage_external(k, s, ci, f, q_new, v_new, a_zero):
-        """`_stage` of one member whose plant another engine integrates (MuJoCo): at s = 0 its
-        state after step k − 1 is (q_new, v_new); stages 1…3 integrate z with the inputs held
-        (sampled-data mode). Returns 1 while the member is alive, else 0."""
-        n = ci[N]
-        w = ci[O_W]
+    s = 0 first finishes step k − 1 with a_in = a₄ (when k > 0), checks divergence, then
+    evaluates the step-start stage; s = 1…3 store a_s = a_in and evaluate stage s + 1.
+    Afterwards the plant input (q, v, τ_a of every member) holds the next ABA's arguments.
+    """
+    n, nb = ci[N], ci[B]
+    live = 0
+    for b in range(nb):
+        w = ci[O_W] + b * ci[WW]
         if f[w + _wo(ci, W_ALIVE)] == 0.0:
-            return 0
-        par = ci[O_PAR]
+            continue
+        par = ci[O_PAR] + b * ci[WP]
         lim = par + 4 * n + 2 * ci[P] + 2
-        pqs = ci[O_PL]
-        pvs = pqs + n
-        pta = pvs + n
+        pqs = ci[O_PL] + b * n             # plant input: q, v, τ_a of every member
+        pvs = pqs + nb * n
+        pta = pvs + nb * n
         if s == 0:
-            if k > 0 and not _set_external_state(ci, f, w, k, q_new, v_new):
+            if k > 0 and not _finish_step(ci, f, w, b, k, a_in):
                 f[w + _wo(ci, W_ALIVE)] = 0.0
                 f[w + _wo(ci, W_LAST)] = k
                 if ci[KEEP_LOG]:
-                    _log_row(ci, f, w, 0, k, pta, lim, w + _wo(ci, W_QM), True)
-                return 0
-            _step_start(ci, f, w, 0, k, par, pqs, pvs, pta, lim)
+                    qm = w + _wo(ci, W_QM if ci[M] else W_Q)
+                    _log_row(ci, f, w, b, k, pta, lim, qm, True)
+                continue
+            _step_start(ci, f, w, b, k, par, pqs, pvs, pta, lim)
         else:
-            _next_stage(ci, f, w, 0, k, s, par, pqs, pvs, pta, lim, a_zero)
-        return 1
+            _next_stage(ci, f, w, b, k, s, par, pqs, pvs, pta, lim, a_in)
+        live += 1
+    return live
+
+
+@njit(cache=True)
+def _set_external_state(ci, f, w, k, q_new, v_new) -> bool:
+    """Finish step k − 1 when another engine integrated the plant: its (q, v), z by the RK4
+    combination of the stored stage derivatives; False if diverged (as `_finish_step`)."""
+    oq, ov = w + _wo(ci, W_Q), w + _wo(ci, W_V)
+    for j in range(ci[N]):
+        f[oq + j] = q_new[j]
+        f[ov + j] = v_new[j]
+    z_ok = _finish_z(ci, f, w)
+    return _within_bound(ci, f, w, k) and z_ok
+
+@njit(cache=True)
+def _stage_external(k, s, ci, f, q_new, v_new, a_zero):
+    """`_stage` of one member whose plant another engine integrates (MuJoCo): at s = 0 its
+    state after step k − 1 is (q_new, v_new); stages 1…3 integrate z with the inputs held
+    (sampled-data mode). Returns 1 while the member is alive, else 0."""
+    n = ci[N]
+    w = ci[O_W]
+    if f[w + _wo(ci, W_ALIVE)] == 0.0:
+        return 0
+    par = ci[O_PAR]
+    lim = par + 4 * n + 2 * ci[P] + 2
+    pqs = ci[O_PL]
+    pvs = pqs + n
+    pta = pvs + n
+    if s == 0:
+        if k > 0 and not _set_external_state(ci, f, w, k, q_new, v_new):
+            f[w + _wo(ci, W_ALIVE)] = 0.0
+            f[w + _wo(ci, W_LAST)] = k
+            if ci[KEEP_LOG]:
+                _log_row(ci, f, w, 0, k, pta, lim, w + _wo(ci, W_QM), True)
+            return 0
+        _step_start(ci, f, w, 0, k, par, pqs, pvs, pta, lim)
+    else:
+        _next_stage(ci, f, w, 0, k, s, par, pqs, pvs, pta, lim, a_zero)
+    return 1
 
     @njit(cache=True)
     def _sample_step(ci, f, read, jj, gi, q_in, ob, oo) -> int:

@@ -11,11 +11,10 @@ from oft_control import (AdaptiveOFT, ConfigError, FixedModelOFT, SimulationOpti
                          TwoLinkRegressor, compute_metrics, load_robot, paper_trajectory,
                          simulate, two_link_preset)
 from oft_control.simulation.batch import simulate_batch, stack_controllers
-from oft_control.simulation.kernels import available as numba_available
 from oft_control.simulation.sensor import SensorModel
 from oft_control.trajectory import PAPER_TRAJECTORIES
 
-BACKENDS = (["numba"] if numba_available() else []) + ["numpy"]
+BACKENDS = ["numba", "numpy"]
 FIELDS = ("q", "v", "controller_state", "tau_cmd", "tau_applied", "theta_hat", "filter_output")
 
 
@@ -216,7 +215,6 @@ def test_members_of_an_unstackable_controller_type(arm):
         np.testing.assert_array_equal(batch.member(b).tau_cmd, alone.tau_cmd)
 
 
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
 def test_worker_processes_give_the_same_batch(arm):
     """workers = 2 (spawned processes, 2 + 1 members) gives bit-identical members and
     metrics to the one-process batch (1 s, sampled at 1 kHz with noise)."""

@@ -10,11 +10,8 @@ import pytest
 from oft_control import (AdaptiveOFT, ConfigError, Controller, FixedModelOFT, OracleController,
                          ReferenceSample, SimulationOptions, TwoLinkRegressor, load_robot,
                          paper_trajectory, simulate, two_link_preset)
-from oft_control.simulation.kernels import available as numba_available
 from oft_control.experiments.run_spec import RunSpec, build_run
 from oft_control.simulation.sensor import SensorModel
-
-needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed")
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +31,6 @@ def adaptive(arm, scale=0.8, **gain_factors):
 
 # --- regression: the figures of the original implementation (per-step numpy RK4) ------------
 
-@needs_numba
 def test_default_run_reproduces_the_reference_figures():
     """Default run (recommended, θ̂(0) = 0.8 θ, T1, 20 s, 1 ms): the figures of the original
     simulator — final error 4.197189947595e-4 rad, settling 2.839 s, peak applied torque
@@ -54,7 +50,6 @@ def test_default_run_reproduces_the_reference_figures():
     assert r.v[-1] == pytest.approx([-0.35043926, 0.17485171], abs=1e-8)
 
 
-@needs_numba
 @pytest.mark.parametrize("kind", ["adaptive", "fixed"])
 def test_numba_and_numpy_backends_agree(arm, kind):
     """The compiled kernel and the controllers' own evaluate give the same 3 s run to 1e-11
@@ -107,8 +102,6 @@ def test_numpy_backend_matches_rk4_written_out(arm):
 def test_decimated_log_is_the_full_log_subsampled(arm, backend):
     """log_every = 7 keeps steps 0, 7, 14, … and the last one; the values equal the full-rate
     run's at those steps exactly (1 s run, 1000 steps → 144 rows)."""
-    if backend == "numba" and not numba_available():
-        pytest.skip("numba is not installed")
     robot = arm[0]
     c = adaptive(arm)
     full = simulate(robot, c, SimulationOptions(duration=1.0, backend=backend))
@@ -126,7 +119,7 @@ def test_divergence_stops_the_run_with_a_message(arm):
     row and say why."""
     robot = arm[0].with_effort_limit([1.0, 1.0])
     stops = []
-    for backend in (["numba"] if numba_available() else []) + ["numpy"]:
+    for backend in ["numba", "numpy"]:
         r = simulate(robot, adaptive(arm), SimulationOptions(duration=2.0, error_bound=0.5,
                                                              backend=backend))
         assert r.status == "diverged" and "exceeds the bound" in r.message
@@ -244,7 +237,6 @@ def test_reference_is_sampled_with_the_measurement(arm, hold):
         np.testing.assert_allclose(times, want, atol=1e-15)
 
 
-@needs_numba
 @pytest.mark.parametrize("hold", [True, False])
 def test_sampled_backends_agree(arm, hold):
     """Sampled mode (500 Hz, dt = 1 ms → m = 2, 2^16 counts, noise 2e-4 rad, delay 1): the
@@ -261,7 +253,6 @@ def test_sampled_backends_agree(arm, hold):
     assert a.config["simulation"]["sensor"]["sample_rate_hz"] == 500.0
 
 
-@needs_numba
 def test_sampling_at_1khz_costs_little_tracking(arm):
     """Recommended gains, 6 s, 1 kHz ZOH with a 16-bit encoder: the digital-controller model
     (reference held with the measurement) settles like continuous time (2.839 s, final error
@@ -387,15 +378,6 @@ def test_sampled_result_saves_and_loads(arm, tmp_path):
     np.testing.assert_array_equal(back.q, r.q)
     np.testing.assert_array_equal(back.t, r.t)
 
-
-def test_without_numba_auto_falls_back_to_numpy(arm, monkeypatch):
-    """If numba cannot be imported, backend 'auto' uses numpy and 'numba' is refused by name."""
-    from oft_control.simulation import kernels
-    monkeypatch.setattr(kernels, "_HAVE_NUMBA", False)
-    r = simulate(arm[0], adaptive(arm), SimulationOptions(duration=0.01))
-    assert r.config["simulation"]["backend"] == "numpy"
-    with pytest.raises(ConfigError, match="numba is not installed"):
-        simulate(arm[0], adaptive(arm), SimulationOptions(duration=0.01, backend="numba"))
 
 
 def test_kernel_work_row_layout_is_defined_once_with_the_right_sizes():
