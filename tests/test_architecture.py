@@ -213,3 +213,15 @@ def test_metric_keys_live_in_the_metric_table():
     keys = {m.key for m in METRICS}
     assert set(LITERAL_FREE_METRICS) <= keys
     assert _literal_uses(set(LITERAL_FREE_METRICS), {"results/metrics.py"}) == []
+
+
+MAX_MODULE_LINES = 500
+"""House rule: small modules. A module that grows past this is split by concept (keeping its
+import path with re-exports, as simulation/kernels.py and experiments/spec.py do)."""
+
+
+def test_no_module_is_over_500_lines():
+    """Every .py file of the package has at most 500 lines (the figure: `MAX_MODULE_LINES`)."""
+    long = {str(p.relative_to(PKG)): n for p in sorted(PKG.rglob("*.py"))
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert long == {}
