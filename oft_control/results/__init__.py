@@ -6,7 +6,8 @@ from .._lazy import attach
 
 _EXPORTS = {
     "SimResult": "sim_result", "compute_metrics": "metrics",
-    "SETTLE_TOLERANCE_RAD": "metrics", "save_result": "storage", "load_result": "storage",
+    "SETTLE_TOLERANCE_RAD": "metrics", "METRICS": "metrics", "Metric": "metrics",
+    "save_result": "storage", "load_result": "storage",
     "check_output_folder": "storage", "claim_result_folder": "storage",
     "is_result_folder": "storage", "robot_files_digest": "provenance",
     "package_version": "provenance", "export_result": "export",
