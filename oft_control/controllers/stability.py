@@ -18,6 +18,8 @@ free), its smallest value over the postures the trajectory visits (`effective_in
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -326,7 +328,7 @@ def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candida
 
     best, where = upper, int(order[0])
     for k in order:
-        g = _bisect_factor(lambda f: stable(f, int(k)), upper, tolerance)
+        g = _bisect_factor(functools.partial(stable, k=int(k)), upper, tolerance)
         if g < best:
             best, where = g, int(k)
     sub = ArmPostures(postures.times[where:where + 1], m_inv[where:where + 1],

@@ -77,7 +77,8 @@ class TorqueLog:
 
     def slice(self, start: int, stop: int) -> "TorqueLog":
         """Samples start … stop − 1 as a log of their own."""
-        cut = (lambda a: None if a is None else a[start:stop])
+        def cut(a):
+            return None if a is None else a[start:stop]
         return TorqueLog(self.t[start:stop], self.q[start:stop], self.tau[start:stop],
                          self.joint_names, cut(self.dq), self.source, self.ignored_columns)
 

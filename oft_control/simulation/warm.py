@@ -37,13 +37,10 @@ def warm() -> float:
     from ..model.catalog import load_robot
     from ..regressor.two_link import TwoLinkRegressor
     from ..trajectory import paper_trajectory
-    from . import kernels
     from .options import SimulationOptions
     from .run import simulate
     from .sensor import SensorModel
 
-    if not kernels.available():
-        return 0.0
     start = time.perf_counter()
     robot, regressor = load_robot("two_link"), TwoLinkRegressor()
     theta = regressor.true_parameters(robot)
