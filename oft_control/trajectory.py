@@ -139,8 +139,9 @@ def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float
     is reduced on joints whose range is too small. Unbounded joints (|limit| > 1e3) keep A.
 
     Args:
-        home: home posture, rad (n,).
-        lower, upper: joint position limits, rad (n,).
+        home (array_like): home posture, rad (n,).
+        lower (array_like): lower joint position limits, rad (n,).
+        upper (array_like): upper joint position limits, rad (n,).
         amplitude: A, rad, > 0.
         frequency: ω of joint 1, rad/s, > 0.
         ramp_rate: α of the smooth start, 1/s³.

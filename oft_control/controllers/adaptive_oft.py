@@ -61,7 +61,7 @@ class AdaptiveOFT(_OFTLaw, AdaptiveRegressorController):
         regressor: Y and Ẏ (closed-form two-link or Pinocchio base parameters).
         trajectory: the desired trajectory q_d(t).
         gains: `OFTGains` (Γ has one entry per regressor parameter).
-        theta_initial: θ̂(0), the user's initial estimate (always explicit).
+        theta_initial (array_like): θ̂(0), the user's initial estimate (always explicit).
     """
 
     name = "adaptive_oft"

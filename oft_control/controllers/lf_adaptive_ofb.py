@@ -30,7 +30,7 @@ class LinearFilterAdaptiveOFB(AdaptiveRegressorController):
         regressor: Y and Ẏ along the desired trajectory.
         trajectory: the desired trajectory q_d(t).
         gains: `LinearFilterGains` (k per joint, Γ per parameter).
-        theta_initial: θ̂(0), the initial estimate (always explicit).
+        theta_initial (array_like): θ̂(0), the initial estimate (always explicit).
     """
 
     name = "lf_adaptive_ofb"

@@ -56,7 +56,7 @@ class ComputedTorqueOracle(OracleController):
         regressor: Y(q, v, a) (evaluated at the measured q and the true v).
         trajectory: the desired trajectory q_d(t).
         gains: `ComputedTorqueGains` (ω in rad/s, ζ, per joint).
-        theta_model: the model parameters (exact, or deliberately wrong).
+        theta_model (array_like): the model parameters (exact, or deliberately wrong).
     """
 
     name = "computed_torque_oracle"
@@ -95,7 +95,7 @@ class SlotineLiOracle(OracleController):
         regressor: Y(q, v, a) for the three-call Slotine–Li regressor.
         trajectory: the desired trajectory q_d(t).
         gains: `SlotineLiGains` (Λ in 1/s, K_D in N·m·s/rad per joint, Γ per parameter).
-        theta_initial: θ̂(0).
+        theta_initial (array_like): θ̂(0).
     """
 
     name = "slotine_li_oracle"

@@ -91,8 +91,10 @@ class PDFiniteDifferenceGravity(PDFiniteDifference):
 
     Args:
         regressor: Y (only Y(q, 0, 0) is used: the gravity part).
-        trajectory, gains, sample_period: as for `PDFiniteDifference`.
-        theta_model: the controller's fixed model parameters (exact or deliberately wrong).
+        trajectory: as for `PDFiniteDifference`.
+        gains: as for `PDFiniteDifference`.
+        sample_period: as for `PDFiniteDifference`.
+        theta_model (array_like): the controller's fixed model parameters (exact or deliberately wrong).
     """
 
     name = "pd_fd_gravity"

@@ -48,11 +48,11 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
     """Per-joint OFT gains from the torque margin, capped by inertia (docs/theory.md §4).
 
     Args:
-        torque_limit: τ^max per joint, N·m (n,).
-        peak_required_torque: sup_t |τ_d,i| along the desired trajectory, N·m (n,); must be
+        torque_limit (array_like): τ^max per joint, N·m (n,).
+        peak_required_torque (array_like): sup_t |τ_d,i| along the desired trajectory, N·m (n,); must be
             below the limit (check feasibility first).
-        inertia_diagonal: M_ii at the home posture, kg·m² (or kg for prismatic joints) (n,).
-        theta_nominal: nominal parameters θ (p,), to scale the adaptation gain Γ.
+        inertia_diagonal (array_like): M_ii at the home posture, kg·m² (or kg for prismatic joints) (n,).
+        theta_nominal (array_like): nominal parameters θ (p,), to scale the adaptation gain Γ.
         sizing: the sizing rules (default `GainSizing()`).
     """
     s = sizing or GainSizing()

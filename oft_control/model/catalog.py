@@ -130,15 +130,16 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
         path: the URDF file; ``package://`` meshes are searched in `package_dirs`, the file's
             ancestor folders and ROS_PACKAGE_PATH.
         name: the robot's name (default: the file stem).
-        effort_limit: τ_max per joint, N·m; required when the URDF's limits are 0, missing
+        effort_limit (Sequence[float] | Mapping[str, float] | None): τ_max per joint, N·m; required when the URDF's limits are 0, missing
             or unbounded: n values, or ``{joint: τ_max}`` for some joints (the others keep
             the URDF's limits, which must then be usable).
-        lock_joints: joints to lock: names (locked at the reference posture, else 0 moved
+        lock_joints (Sequence[str] | Mapping[str, float | None]): joints to lock: names (locked at the reference posture, else 0 moved
             inside the limits), or ``{joint: value}`` (rad or m; None: as for a name).
-        home: home posture q (rad) of the arm after locking.
+        home (array_like | None): home posture q (rad) of the arm after locking.
         check: run the load-time integrity checks (positive masses, physical inertias).
-        srdf, reference_posture, rotor_parameters: SRDF file, posture name and whether to read
-            rotor inertias (armature) from it (example-robot-data models).
+        srdf: SRDF file (example-robot-data models).
+        reference_posture: the SRDF posture that is the reference (home) posture.
+        rotor_parameters: whether to read rotor inertias (armature) from the SRDF.
     """
     from .urdf import (_one_line, captured_stderr, check_finite_limits, first_error_line,
                             read_urdf)
@@ -326,12 +327,12 @@ def load_robot(spec: str | Path, *, effort_limit=None, lock_joints=None,
     Args:
         spec: ``two_link`` (bundled), ``ur5``, ``panda``, … (example-robot-data; see
             `available_robots`), or the path of a ``.urdf`` file.
-        effort_limit: τ_max per joint, N·m (default: the URDF's effort limits): n values,
+        effort_limit (Sequence[float] | Mapping[str, float] | None): τ_max per joint, N·m (default: the URDF's effort limits): n values,
             or ``{joint: τ_max}`` for the joints that lack one (or to override them).
-        lock_joints: joints to lock, names or ``{joint: value}`` (rad or m) (default: none,
+        lock_joints (Sequence[str] | Mapping[str, float | None] | None): joints to lock, names or ``{joint: value}`` (rad or m) (default: none,
             Panda's fingers for ``panda``; a mapping adds to those defaults, names replace
             them).
-        home: home posture q, rad (default: SRDF reference, a catalog pose, or neutral).
+        home (array_like | None): home posture q, rad (default: SRDF reference, a catalog pose, or neutral).
         package_dirs: extra folders for ``package://`` meshes (searched first), e.g. a
             ROS workspace's ``install/share`` or ``src``.
         check: run the load-time integrity checks.

@@ -139,7 +139,7 @@ class FrictionAwareRegressor(Regressor):
                 Viscous and Coulomb coefficients are taken as they are (for ``stribeck``
                 the f_s − f_c hump is left out: no column represents it); a ``sigmoid`` term
                 has no f_v/f_c equivalent, so those entries are NaN ("no true value").
-            armature: J_m per joint, kg·m² (default the model's ``armature``).
+            armature (array_like | None): J_m per joint, kg·m² (default the model's ``armature``).
         """
         theta = np.asarray(self.base.true_parameters(robot), dtype=float)
         n = self.num_joints

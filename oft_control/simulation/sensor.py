@@ -111,7 +111,7 @@ class MeasurementNoise:
     Args:
         sensor: the sensor model (its `noise_std_rad`; its `seed` when `seeds` is None).
         num_joints: n.
-        seeds: one seed per batch member (None: a single sensor with ``sensor.seed``).
+        seeds (Sequence[int] | None): one seed per batch member (None: a single sensor with ``sensor.seed``).
         block: samples drawn per refill.
     """
 

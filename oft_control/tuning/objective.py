@@ -167,7 +167,7 @@ class Evaluator:
             self._pool = None
 
     def member_metrics(self, gains: list) -> list[list[dict]]:
-        """metrics[c][m]: candidate c (an `OFTGains`) on member m."""
+        """``metrics[c][m]``: candidate c (an `OFTGains`) on member m."""
         ms = range(len(self.members))
         if self._pool is None:
             per_member = [_member_batch(m, gains, self.setup, self.members) for m in ms]
