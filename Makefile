@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+DOCS   := $(VENV)/.docs-installed
 
 .PHONY: demo test bench clean browser
 
@@ -17,11 +18,16 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# make test also builds the docs site (tests/system/test_docs_site.py): the docs extra.
+$(DOCS): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
+	touch $(DOCS)
+
 demo: $(STAMP)
 	$(BIN)/oft run
 	@echo "make demo: done. For the README's commands, activate the venv in your shell: source $(VENV)/bin/activate"
 
-test: $(STAMP) browser
+test: $(STAMP) $(DOCS) browser
 	$(BIN)/python -m pytest -q
 
 browser:

@@ -39,9 +39,20 @@ plugins:
             filters: ["!^_"]
 nav:
   - Home: README.md
-  - Your own arm: your_arm.md
-  - Results: results.md
+  - Using oft:
+      - Running oft: running.md
+      - The paper's experiment: paper.md
+      - Your own arm: your_arm.md
+      - Plants and friction: plants.md
+      - Tuning: tuning.md
+      - Sensors: sensors.md
+      - Experiments: experiments.md
+      - Animation: animation.md
+      - Results: results.md
+      - Speed: speed.md
+      - Your data: data.md
   - Theory: theory.md
+  - Contributing: contributing.md
   - API reference:
       - oft_control: api/oft_control.md
       - model: api/model.md

@@ -94,9 +94,9 @@ def test_cli_import_budget():
 
 
 def test_readme_module_table_matches_the_tree():
-    """Every subpackage and top-level module is in the README's "How the code is organised"
-    table, and every module the table names exists."""
-    text = (ROOT / "README.md").read_text()
+    """Every subpackage and top-level module is in the "How the code is organised" table of
+    docs/contributing.md, and every module the table names exists."""
+    text = (ROOT / "docs" / "contributing.md").read_text()
     section = text.split("## How the code is organised", 1)[1].split("\n## ", 1)[0]
     named = set(re.findall(r"^\| `([\w/.]+)` \|", section, re.M))
     tree = {p.name + "/" for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}

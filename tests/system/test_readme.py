@@ -1,14 +1,21 @@
-"""The README's commands and snippets run as pasted, so the README cannot drift.
+"""The commands and snippets of README.md and of every docs page run as pasted, so no page drifts.
 
-Every fenced ``bash``, ``console`` and ``python`` block of README.md runs in order, in the
+Every fenced ``bash``, ``console`` and ``python`` block of README.md and of the pages in
+`PAGES` (docs/*.md, in the order of the site's nav) runs in order, in the
 project's venv (the interpreter running pytest; its bin folder first on PATH, like
 ``source .venv/bin/activate``), in one temporary working folder that links ``examples/``,
 ``experiments/`` and ``scripts/`` of the repository, so later blocks see the results folders of
-earlier ones. Marks in an HTML comment right before a block:
+earlier ones (of the same page or of a page before it). Marks in an HTML comment right before
+a block:
 
 * ``<!-- not run: REASON -->``: the block is skipped (the README says why).
 * ``<!-- under test: PREFIX with ARGS -->``: each command that starts with PREFIX runs with ARGS
-  appended (a short form of a long run; argparse keeps the last value of a repeated option).
+  appended (a short form of a long run whose figures the page does not show, or shows in a
+  table checked against its recorded result; argparse keeps the last value of a repeated
+  option).
+
+A block without a mark runs as written, in full. Tables of figures that a long command
+printed are checked by tests/system/test_docs_pages.py against docs/recorded/.
 
 In a ``console`` block, lines starting with ``$ `` are commands; every other non-empty line is
 printed output that must appear, as a whole line, in the command's stdout (except the machine
@@ -29,6 +36,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
+PAGES = [README, *(ROOT / "docs" / name for name in (
+    "running.md", "paper.md", "your_arm.md", "results.md", "plants.md", "tuning.md",
+    "sensors.md", "experiments.md", "animation.md", "speed.md", "data.md", "theory.md",
+    "contributing.md", "README.md"))]
+"""The pages whose blocks run, in the order they run (later pages use earlier results)."""
 RUN_LANGUAGES = ("bash", "console", "python")
 NOT_RUN = re.compile(r"<!--\s*not run:\s*(?P<reason>\S.*?)\s*-->", re.S)
 UNDER_TEST = re.compile(r"<!--\s*under test:\s*(?P<prefix>.+?)\s+with\s+(?P<args>--\S.*?)"
@@ -40,7 +52,7 @@ VARYING_OUTPUT = ("wall time",)
 
 @dataclass
 class Block:
-    """One fenced block of the README and the mark in the comment right before it."""
+    """One fenced block of a page and the mark in the comment right before it."""
 
     line: int
     lang: str
@@ -50,7 +62,7 @@ class Block:
 
 
 def readme_blocks(text: str) -> list[Block]:
-    """The README's fenced blocks in order, with their marks."""
+    """The fenced blocks of a page in order, with their marks."""
     blocks = []
     for m in FENCE.finditer(text):
         before = text[:m.start()].rstrip()
@@ -98,8 +110,8 @@ def short_form(command: str, forms: list[tuple[str, str]]) -> str:
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory) -> Path:
-    """A fresh working folder that looks like the repository root to the README's commands."""
-    wd = tmp_path_factory.mktemp("readme")
+    """A fresh working folder that looks like the repository root to the pages' commands."""
+    wd = tmp_path_factory.mktemp("pages")
     for name in ("examples", "experiments", "scripts"):
         (wd / name).symlink_to(ROOT / name)
     return wd
@@ -117,7 +129,7 @@ def venv_env() -> dict[str, str]:
 
 
 def run_shell(command: str, cwd: Path, where: str) -> str:
-    """Run one README command with bash; fail with its output unless it exits 0."""
+    """Run one command of a page with bash; fail with its output unless it exits 0."""
     proc = subprocess.run(["bash", "-c", command], cwd=cwd, env=venv_env(), text=True,
                           capture_output=True, timeout=300)
     assert proc.returncode == 0, (f"{where}: `{command}` exited {proc.returncode}\n"
@@ -125,39 +137,56 @@ def run_shell(command: str, cwd: Path, where: str) -> str:
     return proc.stdout
 
 
-BLOCKS = readme_blocks(README.read_text())
+BLOCKS = {page: readme_blocks(page.read_text()) for page in PAGES}
 
 
-def test_every_block_is_classified_and_every_skip_has_a_reason():
+def _name(page: Path) -> str:
+    return str(page.relative_to(ROOT))
+
+
+def test_every_page_is_listed():
+    """Every docs/*.md page is in PAGES (so its blocks run) and every page in PAGES exists."""
+    assert {p for p in PAGES if p.parent == ROOT / "docs"} == set((ROOT / "docs").glob("*.md"))
+
+
+@pytest.mark.parametrize("page", PAGES, ids=_name)
+def test_every_block_is_classified_and_every_skip_has_a_reason(page):
     """No block without a language; marks only on runnable blocks; a skip says why."""
-    assert BLOCKS, "README.md has no fenced blocks"
-    for b in BLOCKS:
-        assert b.lang, f"README.md:{b.line}: a fenced block needs a language (bash, console, …)"
+    for b in BLOCKS[page]:
+        where = f"{_name(page)}:{b.line}"
+        assert b.lang, f"{where}: a fenced block needs a language (bash, console, …)"
         if b.not_run is not None or b.short_forms:
-            assert b.lang in RUN_LANGUAGES, f"README.md:{b.line}: a mark on a {b.lang} block"
+            assert b.lang in RUN_LANGUAGES, f"{where}: a mark on a {b.lang} block"
         if b.not_run is not None:
-            assert len(b.not_run) >= 10, f"README.md:{b.line}: 'not run' needs a reason"
+            assert len(b.not_run) >= 10, f"{where}: 'not run' needs a reason"
         for prefix, _ in b.short_forms:
             cmds = (shell_commands(b.body) if b.lang == "bash"
                     else [c for c, _ in console_steps(b.body)])
             assert any(short_form(c, b.short_forms) != c for c in cmds), \
-                f"README.md:{b.line}: 'under test: {prefix} with …' matches no command"
+                f"{where}: 'under test: {prefix} with …' matches no command"
 
 
 def test_the_urdf_block_is_the_shipped_example():
-    """The README's my_arm URDF is examples/my_arm/urdf/my_arm.urdf, character for character."""
-    xml = [b for b in BLOCKS if b.lang == "xml"]
+    """The my_arm URDF of docs/your_arm.md is examples/my_arm/urdf/my_arm.urdf, character for
+    character."""
+    xml = [b for b in BLOCKS[ROOT / "docs" / "your_arm.md"] if b.lang == "xml"]
     assert len(xml) == 1
     assert xml[0].body == (ROOT / "examples/my_arm/urdf/my_arm.urdf").read_text()
 
 
-def test_readme_runs_as_pasted(workdir):
-    """Every runnable block, in order; console output lines as shown."""
-    ran = 0
-    for b in BLOCKS:
+def test_the_readme_is_a_front_door():
+    """README.md stays short (≤ 250 lines); the details live in docs/."""
+    lines = README.read_text().count("\n")
+    assert lines <= 250, f"README.md has {lines} lines; move sections into docs/ pages"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=_name)
+def test_page_runs_as_pasted(workdir, page):
+    """Every runnable block of the page, in order; console output lines as shown."""
+    for b in BLOCKS[page]:
         if b.lang not in RUN_LANGUAGES or b.not_run is not None:
             continue
-        where = f"README.md:{b.line}"
+        where = f"{_name(page)}:{b.line}"
         if b.lang == "bash":
             for command in shell_commands(b.body):
                 run_shell(short_form(command, b.short_forms), workdir, where)
@@ -171,15 +200,13 @@ def test_readme_runs_as_pasted(workdir):
                     assert expected in lines, (f"{where}: `{command}` did not print the line\n"
                                                f"{expected!r}\nit printed:\n{printed}")
         else:
-            script = workdir / f"readme_block_{b.line}.py"
+            script = workdir / f"{page.stem}_block_{b.line}.py"
             script.write_text(b.body)
             proc = subprocess.run([sys.executable, script.name], cwd=workdir, env=venv_env(),
                                   text=True, capture_output=True, timeout=300)
             assert proc.returncode == 0, (f"{where}: the Python block failed\n{proc.stdout}\n"
                                           f"{proc.stderr}")
             assert "Traceback" not in proc.stderr, f"{where}: {proc.stderr}"
-        ran += 1
-    assert ran >= 10
 
 
 def test_parsing_of_marks_and_commands():
