@@ -18,9 +18,11 @@ for label, sensor in [("continuous", SensorModel()),
                       ("250 Hz, 16-bit", SensorModel(sample_rate_hz=250.0, encoder_counts_per_rev=2**16))]:
     r = simulate(b.robot, b.controller, replace(b.options, sensor=sensor), b.regressor)
     m = r.metrics()
-    print(f"| {label} | {m['status']} | {m['final_error_rad']:.2e} | {m['settling_time_s'] if m['settling_time_s'] is not None else 'not settled'} | ({m['peak_torque_applied_Nm'][0]:.1f}, {m['peak_torque_applied_Nm'][1]:.1f}) | {100*m['saturated_fraction']:.2f} % |")
+    print(f"| {label} | {m['status']} | {m['final_error_rad']:.2e} | {'not settled' if m['settling_time_s'] is None else format(m['settling_time_s'], '.3f')} | ({m['peak_torque_applied_Nm'][0]:.1f}, {m['peak_torque_applied_Nm'][1]:.1f}) | {100*m['saturated_fraction']:.2f} % |")
 print("hold_reference=False:")
+print("| sensor | status | final error (rad) | settling (s) |")
+print("|---|---|---|---|")
 for label, sensor in [("1 kHz ZOH, exact", SensorModel(sample_rate_hz=1000.0)), ("1 kHz, 16-bit encoder", SensorModel(sample_rate_hz=1000.0, encoder_counts_per_rev=2**16))]:
     r = simulate(b.robot, b.controller, replace(b.options, sensor=sensor, hold_reference=False), b.regressor)
     m = r.metrics()
-    print(f"| {label} | {m['status']} | {m['final_error_rad']:.2e} | {m['settling_time_s'] if m['settling_time_s'] is not None else 'not settled'} |")
+    print(f"| {label} | {m['status']} | {m['final_error_rad']:.2e} | {'not settled' if m['settling_time_s'] is None else format(m['settling_time_s'], '.3f')} |")

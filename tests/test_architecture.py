@@ -1,6 +1,7 @@
 """The architecture, checked from the source: imports point one way (cli → experiments →
 simulation → controllers → regressor → model → errors; results, viz and diagnostics on the
-side), the command line starts without numpy, and the README's module table matches the tree."""
+side), the command line starts without numpy, and the module table of docs/contributing.md
+matches the tree."""
 
 import ast
 import re
