@@ -208,15 +208,16 @@ def bench_tables(figures: dict) -> list[list[str]]:
     found = tables(format_report(figures["rows"], None, None, figures["load_average"]))
     if figures.get("plants"):
         found += tables(format_plants(figures["plants"]))
-    lines = []
+    machine = figures["report"].splitlines()[0].removeprefix("machine: ")   # CPUs and load
+    lines = [f"| machine | {machine} |"]
     for what, key in (("batch", "batch"), ("solve_ivp", "solve_ivp")):
         if figures.get(key):
             text = format_report([], figures[key] if key == "batch" else None,
                                  figures[key] if key == "solve_ivp" else None, "")
-            line = next(x for x in text.splitlines()[2:] if x.strip())
+            line = next(x for x in text.splitlines()
+                        if x.startswith(("batched:", "solve_ivp reference")))
             lines.append(f"| {what} | {line.replace('|', chr(92) + '|')} |")
-    if lines:
-        found.append(["| measurement | what `oft bench` printed |", "|---|---|", *lines])
+    found.append(["| measurement | what `oft bench` printed |", "|---|---|", *lines])
     return found
 
 
