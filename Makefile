@@ -4,6 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 WARM   := $(VENV)/.kernels-warm
+DOCS   := $(VENV)/.docs-installed
 
 .PHONY: demo test lint bench clean browser
 
@@ -25,11 +26,16 @@ $(WARM): $(STAMP)
 	$(BIN)/oft bench --robots two_link --duration 0.01 --reps 1 --batch-size 2 --batch-duration 0.01 --workers 1 --no-ivp --no-command --online-ticks 0 > /dev/null
 	touch $(WARM)
 
+# make test also builds the docs site (tests/system/test_docs_site.py): the docs extra.
+$(DOCS): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
+	touch $(DOCS)
+
 demo: $(WARM)
 	$(BIN)/oft run
 	@echo "make demo: done. For the README's commands, activate the venv in your shell: source $(VENV)/bin/activate"
 
-test: $(WARM) browser lint
+test: $(WARM) $(DOCS) browser lint
 	$(BIN)/python -m pytest -q
 
 # ruff and mypy, configured in pyproject.toml ([tool.ruff], [tool.mypy]); fails on any finding.
