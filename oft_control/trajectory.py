@@ -172,7 +172,8 @@ def home_trajectory(home, lower, upper, amplitude: float = 0.2, frequency: float
         frequency: ω of joint 1, rad/s, > 0.
         ramp_rate: α of the smooth start, 1/s³.
         margin: distance kept from the limits, rad.
-        joint_names: names of the joints in messages (default ``joint 1``, …).
+        joint_names (list[str] | None): names of the joints in messages (default ``joint 1``,
+            …).
         requested: `home` and `amplitude` are the user's: a reduced amplitude or a moved
             home posture is a warning (else, for defaults, an info message), naming the joint.
     """

@@ -146,7 +146,7 @@ def simulate(robot: Robot | PinocchioPlant, controller: Controller,
         regressor: used to express the plant's true parameters θ (for evaluation only);
             defaults to the controller's own regressor, if it has one.
         config: extra entries stored in the result's configuration.
-        on_step: ``on_step(t, q)`` called as the run advances, every
+        on_step (Callable | None): ``on_step(t, q)`` called as the run advances, every
             `options.ON_STEP_PERIOD_S` of simulated time (t in s, q the plant's joint
             positions in rad, a view valid during the call only), e.g. to draw the arm live.
             The loop does nothing else for it: its cost is the observer's own.

@@ -37,10 +37,11 @@ class LiveStream:
     """Stream a run's arm to the visualizer `vis` as it is computed (an ``on_step`` observer).
 
     Args:
-        vis: a meshcat visualizer (of a live server).
+        vis (meshcat.Visualizer): a meshcat visualizer (of a live server).
         robot: the simulated robot.
-        desired_t, desired_q: the desired trajectory sampled over the run (s; rad, (K, nq)):
-            the ghost's motion and what the camera frames before the run exists.
+        desired_t: the times of the desired trajectory sampled over the run, s (K,).
+        desired_q: the desired joint positions at those times, rad (K, nq): the ghost's motion
+            and what the camera frames before the run exists.
         q0: the plant's initial joint positions, rad.
         duration_s: the run's duration, s (for the status line).
         rate_hz: most updates per wall-clock second (1–60).
