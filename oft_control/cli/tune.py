@@ -6,9 +6,18 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..tuning.limits import MAX_BATCH, MAX_MONTE_CARLO, MAX_TRIALS
+from ..tuning.limits import (
+    ARMATURE_ERROR_PCT,
+    FRICTION_ERROR_PCT,
+    MAX_BATCH,
+    MAX_MONTE_CARLO,
+    MAX_TRIALS,
+    PARAMETER_ERROR_PCT,
+    Q0_SPREAD_RAD,
+)
 from .args import (
     _sigterm_as_interrupt,
+    add_plant_arguments,
     add_robot_arguments,
     add_sensor_arguments,
     bounded_int,
@@ -16,6 +25,7 @@ from .args import (
     non_negative_int,
     positive_float,
     positive_int,
+    plant_spec_from_args,
     robot_options,
     seed,
     sensor_from_args,
@@ -28,7 +38,8 @@ def add_parser(sub) -> None:
         "tune", help="tune the adaptive OFT's gains for an arm, trajectory, limits and sensor",
         description="Search the adaptive OFT's gains (CMA-ES on Optuna; TPE for tiny budgets) "
                     "for one task, judging each candidate by the worst of its Monte Carlo "
-                    "members (noise seeds, ±10 % plant parameters, initial offsets); write a "
+                    "members (the plant drawn around --plant …: ±10 %% inertias, ±50 %% "
+                    "friction and armature, initial offsets, noise seeds); write a "
                     "preset file (oft run --preset-file), a report and a convergence figure. "
                     "A killed run resumes from its --study-dir.")
     p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
@@ -47,8 +58,6 @@ def add_parser(sub) -> None:
     p.add_argument("--theta0-scale", type=non_negative_float, default=0.0, metavar="X",
                    help="initial estimate θ̂(0) = X·θ (default 0: no prior knowledge)")
     add_sensor_arguments(p)
-    p.add_argument("--adapt-friction", default=None, metavar="TERMS",
-                   help="also adapt friction columns, e.g. viscous+coulomb (adds gamma_friction)")
     p.add_argument("--trials", type=bounded_int(MAX_TRIALS, "trials of one study"),
                    default=200, metavar="N",
                    help=f"candidates in total, counting a resumed study's (default 200; at "
@@ -61,6 +70,9 @@ def add_parser(sub) -> None:
                         f"{MAX_MONTE_CARLO:,})")
     p.add_argument("--workers", type=positive_int, default=1, metavar="N",
                    help="processes simulating a batch's members (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="simulate a batch's members on the workers of a running Dask scheduler "
+                        "(e.g. tcp://10.0.0.5:8786; the same study as local --workers)")
     p.add_argument("--seed", type=seed, default=0,
                    help="seed of the sampler and the Monte Carlo draws, 0 … 2**32 − 1 "
                         "(default 0)")
@@ -90,6 +102,21 @@ def add_parser(sub) -> None:
     p.add_argument("--verify", type=Path, default=None, metavar="PRESET.toml",
                    help="no search: print the worst-case figures of this preset file on the "
                         "Monte Carlo set (--monte-carlo, --seed); writes nothing")
+    add_plant_arguments(p)
+    u = p.add_argument_group("plant uncertainty (Monte Carlo members 1 …; member 0 is the "
+                             "nominal plant)")
+    u.add_argument("--inertia-error", type=float, default=PARAMETER_ERROR_PCT, metavar="PCT",
+                   help=f"± spread of link masses, centres of mass and inertias, %% (default "
+                        f"{PARAMETER_ERROR_PCT:g}; 0 on --plant mujoco)")
+    u.add_argument("--friction-error", type=float, default=FRICTION_ERROR_PCT, metavar="PCT",
+                   help=f"± spread of each friction level (viscous, Coulomb, static, sigmoid "
+                        f"amplitude), %% (default {FRICTION_ERROR_PCT:g})")
+    u.add_argument("--armature-error", type=float, default=ARMATURE_ERROR_PCT, metavar="PCT",
+                   help=f"± spread of each nonzero armature, %% (default "
+                        f"{ARMATURE_ERROR_PCT:g})")
+    u.add_argument("--q0-spread", type=float, default=Q0_SPREAD_RAD, metavar="RAD",
+                   help=f"± spread of the initial offsets q(0) − q_d(0), rad (default "
+                        f"{Q0_SPREAD_RAD:g})")
     p.set_defaults(func=cmd_tune)
 
 
@@ -114,6 +141,7 @@ def _tune(args) -> int:
     from ..experiments.run_spec import RunSpec
     from ..tuning import study_folder
     from ..tuning.report import check_out_path, settled, unsettled_reasons, write_outputs
+    from ..tuning.monte_carlo import PlantUncertainty
     from ..tuning.space import parse_override
     from ..tuning.study import TuneRequest, prepare, run_study
 
@@ -129,14 +157,19 @@ def _tune(args) -> int:
                    duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
                    smoothing=args.smoothing,
                    sensor=sensor_from_args(args), adapt_friction=args.adapt_friction,
-                   **robot_options(args))
+                   plant=plant_spec_from_args(args), **robot_options(args))
+    uncertainty = PlantUncertainty(inertia_pct=args.inertia_error,
+                                   friction_pct=args.friction_error,
+                                   armature_pct=args.armature_error, q0_spread=args.q0_spread)
     request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,
                           monte_carlo=args.monte_carlo, workers=args.workers, seed=args.seed,
                           overrides=dict(parse_override(t) for t in args.space_override),
                           sampler=args.sampler,
                           torque_headroom=args.torque_headroom,
-                          error_margin=args.error_margin, study_dir=study_dir)
-    print(f"oft tune: building {spec.robot} and {args.monte_carlo} Monte Carlo members …",
+                          error_margin=args.error_margin, study_dir=study_dir,
+                          uncertainty=uncertainty, scheduler=args.scheduler)
+    print(f"oft tune: building {spec.robot} on {spec.plant.summary()} and {args.monte_carlo} "
+          f"Monte Carlo members ({uncertainty.summary()}) …",
           file=sys.stderr, flush=True)
     task = prepare(request)
     if args.verify is not None:

@@ -4,11 +4,12 @@
 A preset file has three tables::
 
     [preset]      name, controller (registered name), description, command (how it was made)
-    [tuned_for]   robot, trajectory, torque_limit, theta0_scale, sensor, monte_carlo, … (free)
+    [tuned_for]   robot, trajectory, torque_limit, theta0_scale, sensor, plant, monte_carlo, …
     [gains]       the controller's gains by name (numbers or one value per joint/parameter)
 
 ``[tuned_for]`` records what the gains were made for; `mismatches` names what differs from a
-run, so ``oft run`` can warn when a preset is used on something else. This module imports no
+run, so ``oft run`` can warn when a preset is used on something else — on another plant too
+(``[tuned_for.plant]``: engine, friction, armature, actuator lag, plant URDF; `plant_record`). This module imports no
 numpy (the command line lists the bundled names with it).
 
 The θ̂(0) convention: ``theta0_scale = x`` records that the gains were judged from the initial
@@ -85,7 +86,25 @@ class PresetFile:
         return "\n".join(lines) + "\n"
 
 
+def plant_record(plant: dict) -> dict:
+    """A plant description (`PlantSpec.to_dict`) as ``[tuned_for] plant`` records it and
+    `mismatches` compares it: None and empty values left out, tuples as lists, numbers as
+    floats, a one-value list as its value (so a run's ``--viscous 0.05`` equals a file's
+``viscous = 0.05``)."""
+    def plain(value):
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items() if v is not None and v != {}}
+        if isinstance(value, (list, tuple)):     # one value stands for every joint
+            return plain(value[0]) if len(value) == 1 else [plain(v) for v in value]
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        return value
+    return plain(plant)
+
+
 def _same(a, b) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return set(a) == set(b) and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):

@@ -18,6 +18,7 @@ from ..controllers.base import Controller
 from ..controllers.sizing import GainSizing, margin_sized_gains
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
+from ..controllers.preset_files import plant_record
 from ..regressor.base_parameters import BaseParameterRegressor
 from ..regressor.base import Regressor
 from ..regressor.two_link import TwoLinkRegressor
@@ -285,7 +286,8 @@ def preset_context(spec: RunSpec, robot: Robot) -> dict:
     return {"robot": spec.robot, "trajectory": spec.trajectory or (
         "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
         "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
-        "sensor": sensor, "adapt_friction": spec.adapt_friction}
+        "sensor": sensor, "adapt_friction": spec.adapt_friction,
+        "plant": plant_record(spec.plant.to_dict())}
 
 
 def preset_file_gains(spec: RunSpec, robot: Robot, regressor: Regressor):

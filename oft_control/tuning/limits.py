@@ -33,3 +33,12 @@ def check_sizes(trials: int, batch: int, monte_carlo: int) -> None:
                           f"{trials * monte_carlo:,} runs: at most {MAX_SIMULATIONS:,} per study "
                           f"(lower --trials or --monte-carlo)", value=trials * monte_carlo,
                           valid=(1, MAX_SIMULATIONS))
+
+PARAMETER_ERROR_PCT = 10.0
+"""Default ± spread of the link inertial parameters of Monte Carlo members m ≥ 1, %."""
+FRICTION_ERROR_PCT = 50.0
+"""Default ± spread of the friction levels of members m ≥ 1, %."""
+ARMATURE_ERROR_PCT = 50.0
+"""Default ± spread of the armature (rotor inertia) of members m ≥ 1, %."""
+Q0_SPREAD_RAD = 0.01
+"""Default ± spread of the initial offsets of members m ≥ 1, rad."""

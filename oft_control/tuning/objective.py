@@ -22,7 +22,11 @@ members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
 Batches: members differ in the plant (±10 % parameters), so one `simulate_batch` runs all
 candidates of a batch on one member's plant (the trajectory terms Y_d, Ẏ_d are shared by
 the batch); a batch of B candidates on M members is M batches of B runs. With workers > 1,
-those M batches go to a process pool (spawned once per study, workers end with the parent).
+those M batches go to a process pool (spawned once per study, workers end with the parent);
+with a Dask scheduler address they go to its workers (`experiments.dask_client`: the probe and
+deadlines of ``oft experiment --scheduler``; the setup and members are scattered once), and the
+per-member metrics come back in member order, so the study is the one local workers make. On a
+stepping engine (MuJoCo) a member runs its candidates one by one (`simulate_on`).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import os
 from dataclasses import dataclass, replace
 
 from ..errors import ConfigError
+from ..model.engines import engine_named
 
 SETTLE_THRESHOLD_RAD = 1e-3
 """The error bound of the settling time (docs/theory.md §9), rad."""
@@ -130,9 +135,15 @@ def _member_batch(m: int, gains: list, setup=None, members=None) -> list[dict]:
     setup = setup if setup is not None else _WORKER_STATE["setup"]
     member = (members if members is not None else _WORKER_STATE["members"])[m]
     controllers = [build_controller("adaptive_oft", replace(setup, oft_gains=g)) for g in gains]
-    result = simulate_batch(member.plant, controllers, member.options, keep_log=False)
+    if engine_named(member.engine).kind == "stepping":      # MuJoCo: one run per candidate
+        from ..simulation.engine_run import simulate_on
+        metrics = [simulate_on(member.plant, c, member.options, engine=member.engine).metrics
+                   for c in controllers]
+    else:
+        metrics = simulate_batch(member.plant, controllers, member.options,
+                                 keep_log=False).metrics
     return [{k: v for k, v in d.items() if k not in ("theta_true", "theta_hat_final")}
-            for d in result.metrics]
+            for d in metrics]
 
 
 class Evaluator:
@@ -142,16 +153,24 @@ class Evaluator:
     """
 
     def __init__(self, setup, members: list, duration: float, workers: int = 1,
-                 headroom: float = TORQUE_HEADROOM, error_margin: float = ERROR_MARGIN) -> None:
+                 headroom: float = TORQUE_HEADROOM, error_margin: float = ERROR_MARGIN,
+                 scheduler: str | None = None) -> None:
         if isinstance(workers, bool) or int(workers) != workers or workers < 1:
             raise ConfigError(f"workers = {workers!r}: expected a whole number ≥ 1")
         self.setup, self.members, self.duration = setup, members, duration
         self.headroom, self.error_margin = headroom, error_margin
         self.workers = min(int(workers), len(members))
+        self.scheduler = scheduler
         self._pool = None
+        self._client = self._remote = None
 
     def __enter__(self) -> "Evaluator":
-        if self.workers > 1:
+        if self.scheduler is not None:
+            from ..experiments.dask_client import connect
+            self._client = connect(self.scheduler)   # deadlines: connection, handshake, worker
+            # setup and members go to the workers once; each batch sends only the gains
+            self._remote = self._client.scatter([self.setup, self.members], broadcast=True)
+        elif self.workers > 1:
             import concurrent.futures as cf
             import multiprocessing
 
@@ -162,6 +181,9 @@ class Evaluator:
         return self
 
     def __exit__(self, *exc) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = self._remote = None
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
@@ -169,7 +191,16 @@ class Evaluator:
     def member_metrics(self, gains: list) -> list[list[dict]]:
         """metrics[c][m]: candidate c (an `OFTGains`) on member m."""
         ms = range(len(self.members))
-        if self._pool is None:
+        if self._client is not None:
+            from ..experiments.dask_client import completed
+
+            setup, members = self._remote
+            futures = [self._client.submit(_member_batch, m, gains, setup, members, pure=False)
+                       for m in ms]
+            for _ in completed(self._client, futures):    # stops when no worker is left
+                pass
+            per_member = [f.result() for f in futures]     # member order: the same study
+        elif self._pool is None:
             per_member = [_member_batch(m, gains, self.setup, self.members) for m in ms]
         else:
             per_member = list(self._pool.map(_member_batch, ms, [gains] * len(self.members)))

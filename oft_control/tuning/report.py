@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..controllers.preset_files import PresetFile, preset_from_document
+from ..controllers.preset_files import PresetFile, plant_record, preset_from_document
 from ..errors import ConfigError
 from ..toml_input import parse_toml
 from . import outputs
@@ -42,6 +42,8 @@ def tuned_for(result) -> dict:
            "duration": spec.duration, "dt": spec.dt}
     if spec.adapt_friction:
         out["adapt_friction"] = spec.adapt_friction
+    out["plant"] = plant_record(spec.plant.to_dict())
+    out["uncertainty"] = req.uncertainty.to_dict()
     return out
 
 
@@ -162,7 +164,8 @@ def markdown(result, preset: PresetFile, figure: str | None) -> str:
                   "`--write-unsettled`).", ""]
     lines += [f"{result.trials} trials ({result.task.request.batch} per batch, sampler "
              f"{result.sampler}), each judged by the worst of {req.monte_carlo} Monte Carlo "
-             f"members (±10 % plant parameters, noise seeds, initial offsets), commanded "
+             f"members ({req.uncertainty.summary()}) on the plant "
+             f"{req.spec.plant.summary()}, commanded "
              f"torques above {100 * (1 - req.torque_headroom):.0f} % of the limit and worst "
              f"final errors above {1 - req.error_margin:.2g}e-3 rad penalised; "
              f"{result.elapsed_s:.0f} s of search.", "", "## Best", ""]
@@ -175,9 +178,31 @@ def markdown(result, preset: PresetFile, figure: str | None) -> str:
                                                for k, v in result.best.point.items())]
     if result.runner_up is not None:
         lines += ["", "## Runner-up", ""] + _figures(result.runner_up)
+    lines += ["", "## Monte Carlo members", "", members_table(result.task.members)]
     if figure:
         lines += ["", f"![best objective so far vs trial]({figure})"]
     return "\n".join(lines) + "\n"
+
+
+def members_table(members) -> str:
+    """Each member's plant (masses, armature, friction, lag), noise seed and initial offset as
+    a Markdown table (member 0: the nominal plant)."""
+    def nums(values, fmt=".4g") -> str:
+        return "—" if values is None else ", ".join(f"{v:{fmt}}" for v in values)
+
+    rows = ["| member | noise seed | q(0) − q_d(0), rad | link masses, kg | armature, kg·m² "
+            "| friction | actuator lag, s |", "|---|---|---|---|---|---|---|"]
+    for m in members:
+        info, plant = m.info, m.info["plant"]
+        friction = plant["friction"]
+        text = "none" if friction is None else friction["model"] + ": " + "; ".join(
+            f"{k} {nums(v) if isinstance(v, list) else f'{v:.4g}'}"
+            for k, v in friction.items() if k != "model")
+        rows.append(f"| {info['member']}{' (nominal)' if info.get('nominal') else ''} "
+                    f"| {info['seed']} | {nums(info.get('q0_offset_rad'), '.2e') if info.get('q0_offset_rad') else '0'} "
+                    f"| {nums(plant['link_masses_kg'])} | {nums(plant['armature_kgm2'])} "
+                    f"| {text} | {nums(plant['actuator_time_constant_s'])} |")
+    return "\n".join(rows)
 
 
 def convergence_figure(history: list[float], duration: float) -> bytes:

@@ -1,6 +1,6 @@
 """`oft tune`: the batched Optuna search for the adaptive OFT's gains of one task.
 
-The task (arm, trajectory, torque limits, sensor, θ̂(0), duration) is built and checked
+The task (arm, plant, trajectory, torque limits, sensor, θ̂(0), duration) is built and checked
 first — an infeasible trajectory, a Monte Carlo size of 0, an unknown space override or an
 unusable output path fail before any simulation. Then batches of `batch` candidates are asked
 from the sampler (CMA-ES, one generation per batch; TPE when the budget is under three
@@ -12,7 +12,8 @@ process, repaired after a kill, never a file oft did not create): a killed ``oft
 started again with the same arguments continues where it stopped (trials left running are
 marked failed and asked again) until `trials` trials are complete; a study of another task is
 refused, naming what differs. The task's fingerprint is derived from every `RunSpec` field and
-every `TuneRequest` field but `RESUMABLE`, with each file the task reads (robot URDF and
+every `TuneRequest` field but `RESUMABLE` (the plant and the uncertainty ranges included),
+with each file the task reads (robot URDF and
 meshes, plant URDF, preset file) by its contents' digest, not its path.
 """
 
@@ -32,7 +33,7 @@ from ..experiments.run_spec import RunSpec, build_run, is_trajectory_file
 from ..trajectory_file import trajectory_file_digests
 from . import study_folder
 from .limits import check_sizes
-from .monte_carlo import monte_carlo_members
+from .monte_carlo import PlantUncertainty, check_uncertainty, monte_carlo_members
 from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score
 from .space import GainContext, SearchSpace
 
@@ -40,8 +41,9 @@ log = logging.getLogger(__name__)
 
 STUDY_NAME = study_folder.STUDY_NAME
 JOURNAL_FILE = study_folder.JOURNAL_FILE
-RESUMABLE = ("trials", "workers", "study_dir", "sampler")
-"""`TuneRequest` fields a resume may change (the sampler is the study's own)."""
+RESUMABLE = ("trials", "workers", "study_dir", "sampler", "scheduler")
+"""`TuneRequest` fields a resume may change (the sampler is the study's own; where the members
+run — local workers or a Dask scheduler — gives the same study)."""
 CMA_MIN_BATCHES = 3
 """Below this many batches the budget is too small for CMA-ES: TPE is used."""
 
@@ -65,6 +67,10 @@ class TuneRequest:
             (`objective.score`).
         error_margin: m: worst final errors above (1 − m)·1e-3 rad are penalised
             (`objective.score`).
+        uncertainty: the ranges the Monte Carlo members m ≥ 1 are drawn from
+            (`monte_carlo.PlantUncertainty`: inertias, friction, armature, offsets).
+        scheduler: a Dask scheduler address (``tcp://host:8786``) whose workers simulate a
+            batch's members instead of local processes (None: `workers` local processes).
     """
 
     spec: RunSpec
@@ -78,12 +84,14 @@ class TuneRequest:
     sampler: str = "auto"
     torque_headroom: float = TORQUE_HEADROOM
     error_margin: float = ERROR_MARGIN
+    uncertainty: PlantUncertainty = PlantUncertainty()
+    scheduler: str | None = None
 
     def fingerprint(self) -> dict:
         """What must match for a study to be resumed: every `RunSpec` field (files by their
         contents, `file_digests`), every field of this request but `RESUMABLE`, the space."""
         own = {f.name: getattr(self, f.name) for f in fields(self)
-               if f.name not in RESUMABLE + ("spec", "overrides")}
+               if f.name not in RESUMABLE + ("spec", "overrides", "uncertainty")}
         from ..experiments.inputs import looks_like_path
 
         task = self.spec.to_dict()
@@ -97,6 +105,7 @@ class TuneRequest:
             task["trajectory"] = "<file>"
         return json.loads(json.dumps({
             "task": task, "files": file_digests(self.spec), **own,
+            "uncertainty": self.uncertainty.to_dict(),
             "overrides": {k: list(v) for k, v in sorted(self.overrides.items())},
             "space": SearchSpace.default(bool(self.spec.adapt_friction),
                                          self.overrides).names}))
@@ -209,11 +218,19 @@ def prepare(request: TuneRequest) -> Task:
                           "dependency of oft_control); valid without it: auto (TPE), tpe")
     if request.spec.controller != "adaptive_oft":
         raise ConfigError(f"oft tune tunes adaptive_oft, not {request.spec.controller!r}")
+    if not isinstance(request.uncertainty, PlantUncertainty):
+        raise ConfigError(f"uncertainty = {request.uncertainty!r}: expected a "
+                          f"PlantUncertainty (inertia_pct, friction_pct, armature_pct, q0_spread)")
+    check_uncertainty(request.spec.plant.engine, request.uncertainty, request.monte_carlo)
+    if request.scheduler is not None:         # a silent or foreign service: before building
+        from ..experiments.dask_client import probe_scheduler
+        probe_scheduler(request.scheduler)
     space = SearchSpace.default(friction=bool(request.spec.adapt_friction),
                                 overrides=request.overrides)
-    built = build_run(request.spec)           # robot, trajectory, feasibility, sensor
+    built = build_run(request.spec)   # robot, plant (engine refusals), trajectory, feasibility
     context = gain_context(built)
-    members = monte_carlo_members(built, request.monte_carlo, request.seed)
+    members = monte_carlo_members(built, request.monte_carlo, request.seed,
+                                  request.uncertainty)
     return Task(request, built, space, context, members)
 
 
@@ -340,7 +357,8 @@ def _run_held(task: Task, on_batch, progress) -> TuneResult:
                        best=_best_value(study))
     try:
         with Evaluator(task.built.setup, task.members, duration, request.workers,
-                       request.torque_headroom, request.error_margin) as ev:
+                       request.torque_headroom, request.error_margin,
+                       scheduler=request.scheduler) as ev:
             while done < request.trials:
                 start = time.perf_counter()
                 k = min(request.batch, request.trials - done)

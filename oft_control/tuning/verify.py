@@ -36,7 +36,7 @@ def verify_preset(task, path: Path) -> tuple[Score, list[dict]]:
         gains = gains.with_values(adaptation_gain=list(gains.adaptation_gain) + list(
             setup.oft_gains.adaptation_gain[len(gains.adaptation_gain):]))
     with Evaluator(setup, task.members, task.request.spec.duration,
-                   task.request.workers) as ev:
+                   task.request.workers, scheduler=task.request.scheduler) as ev:
         metrics = ev.member_metrics([gains])[0]
     return score(metrics, task.request.spec.duration, task.request.torque_headroom,
                  task.request.error_margin), metrics
