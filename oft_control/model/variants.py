@@ -60,24 +60,26 @@ def _perturbed_inertia(rot: np.ndarray, pct: float, rng: np.random.Generator,
                       f"{INERTIA_DRAWS}; use a smaller percentage")
 
 
-FRICTION_LEVELS = ("viscous", "coulomb", "static", "sigmoid_amplitude")
-"""The friction coefficients that are force levels (N·m, N·m·s/rad), drawn by `drawn_plant`;
-the shape coefficients (smoothing ε, Stribeck velocity, sigmoid slope and offset) are kept."""
+def friction_levels() -> dict[str, str]:
+    """{coefficient: unit} of the friction coefficients that are force levels (N·m, e.g.
+    Coulomb, or N·m·s/rad, viscous), drawn by `drawn_plant`; the shape coefficients (smoothing
+    ε, Stribeck velocity, sigmoid slope and offset) are kept."""
+    from .friction_terms import COEFFICIENTS
+    return {c.name: c.unit for c in COEFFICIENTS.values() if c.unit.startswith("N·m")}
 
 
 def drawn_plant(plant, rng: np.random.Generator, inertia_pct: float, friction_pct: float,
                 armature_pct: float):
     """(plant, record): a draw of a `simulation.plant.PinocchioPlant` around `plant` for a
     Monte Carlo member — each link's mass, centre of mass and inertia entries scaled by
-    1 + U(−inertia_pct, +inertia_pct) % (`perturbed_plant`), then each friction level
-    (`FRICTION_LEVELS`, per joint; the static level with its joint's Coulomb factor) and each
-    nonzero armature J_m (kg·m², per joint) by 1 + U(−pct, +pct) %. The actuator lag is kept.
+    1 + U(−inertia_pct, +inertia_pct) % (`perturbed_plant`), then the friction levels
+    (`friction_levels`: one factor per joint and unit, so a joint's breakaway and Coulomb
+    levels keep their ratio) and each nonzero armature J_m (kg·m², per joint) by
+    1 + U(−pct, +pct) %. The actuator lag is kept; the plant is rebuilt as `type(plant)`.
     Draws happen only for what the plant has (a frictionless plant draws no friction), so a
     rigid plant's members are those of `perturbed_plant` alone. `record` is the member's
     plant as plain values (masses, armature, friction, lag)."""
     from dataclasses import replace as dc_replace
-
-    from ..simulation.plant import PinocchioPlant
 
     robot, _ = perturbed_plant(plant.robot, 0.0, (0.0, 0.0, 0.0), inertia_pct, rng)
     friction = plant.friction
@@ -85,24 +87,21 @@ def drawn_plant(plant, rng: np.random.Generator, inertia_pct: float, friction_pc
     if friction is not None and friction_pct > 0:
         p = friction_pct / 100.0
         scaled, factors = {}, {}
-        for name in FRICTION_LEVELS:
+        for name, unit in friction_levels().items():
             value = getattr(friction, name, None)
             if value is None:
                 continue
-            if name == "static" and "coulomb" in factors:
-                factor = factors["coulomb"]
-            else:
-                factor = 1 + rng.uniform(-p, p, n)
-            factors[name] = factor
-            scaled[name] = np.asarray(value, float) * factor
+            if unit not in factors:
+                factors[unit] = 1 + rng.uniform(-p, p, n)
+            scaled[name] = np.asarray(value, float) * factors[unit]
         friction = dc_replace(friction, **scaled)
     armature = np.asarray(robot.model.armature, float).copy()
     if armature_pct > 0 and np.any(armature > 0):
         armature = armature * (1 + rng.uniform(-armature_pct / 100.0, armature_pct / 100.0, n))
         robot = robot.copy()
         robot.model.armature[:] = armature
-    drawn = PinocchioPlant(robot, friction=friction,
-                           actuator_time_constant=plant.actuator_time_constant)
+    drawn = type(plant)(robot, friction=friction,       # a plant of the same class (layers:
+                        actuator_time_constant=plant.actuator_time_constant)  # no simulation)
     record = {"link_masses_kg": [float(robot.model.inertias[j].mass)
                                  for j in range(1, robot.model.njoints)],
               "armature_kgm2": armature.tolist(),

@@ -35,7 +35,10 @@ def test_tune_writes_preset_report_and_figure(tuned, capsys):
         "robot": "two_link", "trajectory": "T1", "torque_limit": [150.0, 15.0],
         "theta0_scale": 0.0, "monte_carlo": 2, "duration": 2.0, "dt": 0.001,
         "sensor": {"sample_rate_hz": 1000.0, "encoder_counts_per_rev": 65536,
-                   "noise_std_rad": 1e-4, "delay_samples": 0}}
+                   "noise_std_rad": 1e-4, "delay_samples": 0},
+        "plant": {"engine": "pinocchio"},
+        "uncertainty": {"inertia_pct": 10.0, "friction_pct": 50.0, "armature_pct": 50.0,
+                        "q0_spread": 0.01}}
     assert len(preset.gains["k_damping"]) == 2 and len(preset.gains["adaptation_gain"]) == 5
     report = out.with_suffix(".md").read_text()
     assert "## Best" in report and "## Runner-up" in report and preset.command in report
