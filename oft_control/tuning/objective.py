@@ -137,7 +137,8 @@ def _member_batch(m: int, gains: list, setup=None, members=None) -> list[dict]:
     controllers = [build_controller("adaptive_oft", replace(setup, oft_gains=g)) for g in gains]
     if engine_named(member.engine).kind == "stepping":      # MuJoCo: one run per candidate
         from ..simulation.engine_run import simulate_on
-        metrics = [simulate_on(member.plant, c, member.options, engine=member.engine).metrics
+        metrics = [simulate_on(member.plant, c, member.options,
+                               engine=member.engine).metrics()
                    for c in controllers]
     else:
         metrics = simulate_batch(member.plant, controllers, member.options,

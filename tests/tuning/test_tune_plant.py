@@ -156,3 +156,25 @@ def test_scheduler_gives_the_study_of_local_workers(tmp_path):
                                             scheduler=cluster.scheduler_address)),
                            progress=False)
     assert remote.scores == local.scores and remote.history == local.history
+
+
+def test_mujoco_members_run_on_mujoco_with_their_drawn_friction(tmp_path):
+    """On --plant mujoco (inertias not drawn), each member's candidates run on MuJoCo: the
+    metrics of member m equal one `simulate_on` MuJoCo run of the same gains on m's plant, and
+    the two members' drawn Coulomb levels differ (the draw reaches the engine)."""
+    from oft_control.simulation.engine_run import simulate_on
+
+    spec = RunSpec(theta0_scale=0.0, duration=0.3, sensor=SENSOR, plant=PlantSpec(
+        "mujoco", friction_terms="viscous+coulomb",
+        friction_coefficients={"viscous": [2.0, 0.2], "coulomb": [7.0, 1.7]}))
+    task = prepare(_request(tmp_path, spec=spec, uncertainty=PlantUncertainty(inertia_pct=0.0)))
+    gains = task.built.setup.oft_gains
+    got = objective._member_batch(1, [gains], task.built.setup, task.members)[0]
+    member = task.members[1]
+    assert member.engine == "mujoco"
+    assert member.info["plant"]["friction"] != task.members[0].info["plant"]["friction"]
+    from oft_control.controllers import build_controller
+    want = simulate_on(member.plant, build_controller("adaptive_oft", task.built.setup),
+                       member.options, engine="mujoco").metrics()
+    assert got["final_error_rad"] == want["final_error_rad"]
+    assert got["peak_torque_cmd_Nm"] == want["peak_torque_cmd_Nm"]
