@@ -38,7 +38,7 @@ def add_parser(sub) -> None:
         "tune", help="tune the adaptive OFT's gains for an arm, trajectory, limits and sensor",
         description="Search the adaptive OFT's gains (CMA-ES on Optuna; TPE for tiny budgets) "
                     "for one task, judging each candidate by the worst of its Monte Carlo "
-                    "members (the plant drawn around --plant …: ±10 %% inertias, ±50 %% "
+                    "members (the plant drawn around --plant …: ±10 % inertias, ±50 % "
                     "friction and armature, initial offsets, noise seeds); write a "
                     "preset file (oft run --preset-file), a report and a convergence figure. "
                     "A killed run resumes from its --study-dir.")

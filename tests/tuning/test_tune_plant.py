@@ -178,3 +178,13 @@ def test_mujoco_members_run_on_mujoco_with_their_drawn_friction(tmp_path):
                        member.options, engine="mujoco").metrics()
     assert got["final_error_rad"] == want["final_error_rad"]
     assert got["peak_torque_cmd_Nm"] == want["peak_torque_cmd_Nm"]
+
+
+def test_an_unreachable_scheduler_is_refused_before_building(tmp_path, capsys, monkeypatch):
+    """`--scheduler` to a port nobody listens on: exit 2 naming the address, nothing built."""
+    monkeypatch.setattr("oft_control.tuning.study.build_run",
+                        lambda spec: (_ for _ in ()).throw(AssertionError("built")))
+    code = main(["tune", "two_link", "--scheduler", "tcp://127.0.0.1:9", "--out",
+                 str(tmp_path / "p.toml"), "--no-progress"])
+    assert code == 2 and "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in \
+        capsys.readouterr().err
