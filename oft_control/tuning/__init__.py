@@ -8,7 +8,8 @@ one unit, only over files oft wrote)."""
 from .._lazy import attach
 
 _EXPORTS = {"SearchSpace": "space", "GainContext": "space", "parse_override": "space",
-            "monte_carlo_members": "monte_carlo", "score": "objective", "Score": "objective",
+            "monte_carlo_members": "monte_carlo", "PlantUncertainty": "monte_carlo",
+            "score": "objective", "Score": "objective",
             "Evaluator": "objective", "TuneRequest": "study", "prepare": "study",
             "run_study": "study", "write_outputs": "report"}
 __all__ = list(_EXPORTS)

@@ -19,9 +19,9 @@ members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
 * some member clipped (saturated_fraction > 0): + 3 P (1 + worst clipped fraction);
 * some member diverged or failed (status not ``ok``, or a NaN error): 100 P.
 
-Batches: members differ in the plant (±10 % parameters), so one `simulate_batch` runs all
-candidates of a batch on one member's plant (the trajectory terms Y_d, Ẏ_d are shared by
-the batch); a batch of B candidates on M members is M batches of B runs. With workers > 1,
+Batches: members differ in the plant (drawn inertias, friction, armature), so one
+`simulate_batch` runs all candidates of a batch on one member's plant (the trajectory terms
+Y_d, Ẏ_d are shared by the batch); a batch of B candidates on M members is M batches of B runs. With workers > 1,
 those M batches go to a process pool (spawned once per study, workers end with the parent);
 with a Dask scheduler address they go to its workers (`experiments.dask_client`: the probe and
 deadlines of ``oft experiment --scheduler``; the setup and members are scattered once), and the

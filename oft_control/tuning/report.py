@@ -198,8 +198,9 @@ def members_table(members) -> str:
         text = "none" if friction is None else friction["model"] + ": " + "; ".join(
             f"{k} {nums(v) if isinstance(v, list) else f'{v:.4g}'}"
             for k, v in friction.items() if k != "model")
+        offset = info.get("q0_offset_rad")
         rows.append(f"| {info['member']}{' (nominal)' if info.get('nominal') else ''} "
-                    f"| {info['seed']} | {nums(info.get('q0_offset_rad'), '.2e') if info.get('q0_offset_rad') else '0'} "
+                    f"| {info['seed']} | {nums(offset, '.2e') if offset else '0'} "
                     f"| {nums(plant['link_masses_kg'])} | {nums(plant['armature_kgm2'])} "
                     f"| {text} | {nums(plant['actuator_time_constant_s'])} |")
     return "\n".join(rows)
