@@ -139,9 +139,13 @@ def build_plant(spec, robot: Robot) -> PinocchioPlant:
     body = robot
     if spec.urdf is not None:
         from ..model.catalog import load_robot
-        body = load_robot(spec.urdf, effort_limit=robot.effort_limit,
-                          package_dirs=robot.package_dirs,
-                          lock_joints=dict(robot.locked_joints) or None)
+        try:
+            body = load_robot(spec.urdf, effort_limit=robot.effort_limit,
+                              package_dirs=robot.package_dirs,
+                              lock_joints=dict(robot.locked_joints) or None)
+        except ConfigError as exc:       # e.g. another arm's URDF: say which option it was
+            raise ConfigError(f"plant URDF {spec.urdf!r} (--plant-urdf, [plant] urdf) does not "
+                              f"fit the model {robot.name} {robot.joint_names}: {exc}") from None
         if body.joint_names != robot.joint_names:
             raise ConfigError(f"plant URDF {spec.urdf!r} has joints {body.joint_names}; the "
                               f"model {robot.name} has {robot.joint_names} (they must match, "

@@ -102,6 +102,12 @@ def test_plant_options_it_cannot_honour_are_refused_before_simulating(tmp_path, 
         friction_terms="viscous", friction_coefficients={"viscous": [1.0] * 6}))
     with pytest.raises(ConfigError, match="6 joints; two_link has 2"):
         prepare(_request(tmp_path, spec=other_arm))
+    from pathlib import Path
+    urdf = Path(__file__).resolve().parents[2] / "examples/my_arm/urdf/my_arm.urdf"
+    other_urdf = RunSpec(theta0_scale=0.0, duration=2.0, sensor=SENSOR,
+                         plant=PlantSpec(urdf=str(urdf)))
+    with pytest.raises(ConfigError, match="plant URDF .* does not fit the model two_link"):
+        prepare(_request(tmp_path, spec=other_urdf))
 
 
 def test_cli_refuses_a_bad_range_before_building(tmp_path, capsys):
