@@ -20,6 +20,7 @@ from ..controllers.sizing import GainSizing, check_sampled_gains, margin_sized_g
 from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
+from ..controllers.preset_files import plant_record
 from ..regressor.base_parameters import BaseParameterRegressor
 from ..regressor.base import Regressor
 from ..regressor.two_link import TwoLinkRegressor
@@ -388,7 +389,8 @@ def preset_context(spec: RunSpec, robot: Robot) -> dict:
     return {"robot": spec.robot, "trajectory": spec.trajectory or (
         "T1" if _is_two_link(robot) else HOME_TRAJECTORY_NAME),
         "torque_limit": robot.effort_limit.tolist(), "theta0_scale": spec.theta0_scale,
-        "sensor": sensor, "adapt_friction": spec.adapt_friction}
+        "sensor": sensor, "adapt_friction": spec.adapt_friction,
+        "plant": plant_record(spec.plant.to_dict())}
 
 
 def preset_file_gains(spec: RunSpec, robot: Robot, regressor: Regressor):
