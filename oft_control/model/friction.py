@@ -116,6 +116,9 @@ class JointFriction:
             COEFFICIENTS[c].check(arr.tolist())
             arr.setflags(write=False)
             object.__setattr__(self, c, arr)
+        flat = self._flat_vector()           # built once: the numpy loop's torque() at every
+        flat.setflags(write=False)           # RK4 stage reads it
+        object.__setattr__(self, "_flat", flat)
 
     # --- sizes and terms -----------------------------------------------------------------
     @property
@@ -142,7 +145,7 @@ class JointFriction:
                               f"of {n} joints")
         rows = np.ascontiguousarray(v.reshape(-1, n))
         out = np.empty_like(rows)
-        _friction_rows(self.to_flat(), rows, out)
+        _friction_rows(self._flat, rows, out)
         return out.reshape(v.shape)
 
     def damping_slope(self) -> np.ndarray:
@@ -156,7 +159,10 @@ class JointFriction:
 
     # --- flat layout and serialisation ---------------------------------------------------
     def to_flat(self) -> np.ndarray:
-        """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_torque_flat`."""
+        """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_torque_flat` (a copy)."""
+        return self._flat.copy()
+
+    def _flat_vector(self) -> np.ndarray:
         n = self.num_joints
         blocks = []
         for term in FRICTION_TERMS_TABLE.values():

@@ -8,7 +8,7 @@ from ..errors import ConfigError
 from ..model.engines import DEFAULT_ENGINE, engine_named
 from ..regressor.base import Regressor
 from ..results.sim_result import SimResult
-from .loop_stepping import simulate_stepping
+from .loop_stepping import plant_refusal, simulate_stepping
 from .options import SimulationOptions
 from .plant import PinocchioPlant
 from .run import simulate
@@ -17,9 +17,7 @@ from .run import simulate
 def check_engine(engine: str, plant: PinocchioPlant, options: SimulationOptions) -> None:
     """`ConfigError` naming the option to change when `engine` cannot run this plant with this
     sensor (call it before anything is simulated)."""
-    why = engine_named(engine).refusal(
-        friction_terms=plant.friction.terms if plant.friction is not None else (),
-        actuator_lag=plant.has_lag, sampled=not options.sensor.is_continuous)
+    why = plant_refusal(engine_named(engine), plant, options)
     if why:
         raise ConfigError(why, value=engine)
 

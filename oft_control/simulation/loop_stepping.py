@@ -66,6 +66,13 @@ class SteppingLoop(NumpyLoop):
         return State(q, v, z, None)
 
 
+def plant_refusal(engine: Engine, plant: PinocchioPlant, options: SimulationOptions) -> str:
+    """Why `engine` cannot run this plant with this sensor ('' when it can; `Engine.refusal`)."""
+    return engine.refusal(
+        friction_terms=plant.friction.terms if plant.friction is not None else (),
+        actuator_lag=plant.has_lag, sampled=not options.sensor.is_continuous)
+
+
 def plant_factory(engine: Engine):
     """The engine's ``build(plant, dt)`` (imported from `Engine.factory` on first use)."""
     module, _, name = engine.factory.partition(":")
@@ -94,8 +101,7 @@ def simulate_stepping(plant: PinocchioPlant, controller: Controller, engine: Eng
     """
     robot = plant.robot
     options = (options or SimulationOptions()).validated(robot.nv)
-    why = engine.refusal(friction_terms=plant.friction.terms if plant.friction else (),
-                         actuator_lag=plant.has_lag, sampled=not options.sensor.is_continuous)
+    why = plant_refusal(engine, plant, options)
     if why:
         raise ConfigError(why)
     check_compatible(robot, controller)

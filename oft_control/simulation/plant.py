@@ -144,7 +144,8 @@ def build_plant(spec, robot: Robot) -> PinocchioPlant:
 
         # the model's locks, for the joints the plant file has (an identified URDF may have
         # welded the locked fingers already)
-        joints = read_urdf(Path(spec.urdf), tuple(robot.package_dirs), warn=False).joint_types
+        joints = read_urdf(Path(spec.urdf), tuple(robot.package_dirs), warn=False,
+                           use_cache=True).joint_types   # load_robot reads it cached too
         locks = {j: v for j, v in robot.locked_joints.items()
                  if joints.get(j, "fixed") != "fixed"}
         try:

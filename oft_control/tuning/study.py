@@ -116,7 +116,7 @@ class TuneRequest:
 def file_digests(spec: RunSpec) -> dict:
     """The digests of the files a task reads: the robot's URDF and meshes, the plant's URDF,
     a preset file, a trajectory file, a θ̂(0) file (None where the spec names no file)."""
-    from ..experiments.inputs import run_inputs
+    from ..experiments.inputs import input_file_digest, run_inputs
     from ..results.provenance import robot_files_digest
 
     def digest(path) -> str | None:
@@ -130,18 +130,13 @@ def file_digests(spec: RunSpec) -> dict:
     urdf = spec.plant.urdf if spec.plant is not None else None
     return {"robot": run_inputs(spec.robot)["robot_files_digest"], "plant_urdf": digest(urdf),
             "preset_file": (None if spec.preset_file is None
-                            else _file_sha(spec.preset_file, "preset file")),
+                            else input_file_digest(spec.preset_file, "preset_file",
+                                                   "preset file")),
             "trajectory": (trajectory_file_digests(spec.trajectory)
                            if is_trajectory_file(spec.trajectory) else None),
             "theta0_file": (None if spec.theta0_file is None
-                            else _file_sha(spec.theta0_file, "θ̂(0) file"))}
-
-
-def _file_sha(path, what: str) -> str:
-    import hashlib
-
-    from ..toml_input import read_regular_file
-    return hashlib.sha256(read_regular_file(path, what)).hexdigest()
+                            else input_file_digest(spec.theta0_file, "theta0_file",
+                                                   "θ̂(0) file"))}
 
 
 def differences(old, new, prefix: str = "") -> list[str]:
