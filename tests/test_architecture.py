@@ -216,13 +216,62 @@ def test_metric_keys_live_in_the_metric_table():
     assert _literal_uses(set(LITERAL_FREE_METRICS), {"results/metrics.py"}) == []
 
 
+def _options_calls(path: Path) -> list[tuple[str, int]]:
+    """(enclosing function, line) of every call of ``SimulationOptions(…)`` in a file."""
+    out = []
+
+    def visit(node, where: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            inner = child.name if isinstance(child, ast.FunctionDef) else where
+            f = getattr(child, "func", None)
+            if isinstance(child, ast.Call) and "SimulationOptions" in (
+                    getattr(f, "id", None), getattr(f, "attr", None)):
+                out.append((where, child.lineno))
+            visit(child, inner)
+    visit(ast.parse(path.read_text(), str(path)), "<module>")
+    return out
+
+
+OPTIONS_MAKERS = {"experiments/run_spec.py": {"simulation_options"}}
+"""Where `SimulationOptions` are made from a run's spec: the one run builder
+(`run_spec.simulation_options`, which `build_run` and the experiments' early checks call)."""
+OPTIONS_FROM_CONSTANTS = ("simulation/", "bench.py")
+"""Where `SimulationOptions` are made without a spec: the simulation package's own defaults
+(``options or SimulationOptions()``) and its warm-up compile run, and the benchmarks' fixed
+runs (from their constants and arguments)."""
+
+
+def test_only_the_run_builder_makes_simulation_options_from_a_spec():
+    """Outside the simulation package and the benchmarks, `SimulationOptions(…)` is called only
+    in `run_spec.simulation_options`: experiments, tuning, the CLI, identification and viz take
+    the options of `build_run` (`BuiltRun.options`, a copy with ``dataclasses.replace`` for a
+    run's own noise seed or offset), so a new run setting reaches every run at once."""
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = str(path.relative_to(PKG))
+        if rel.startswith(OPTIONS_FROM_CONSTANTS):
+            continue
+        bad += [f"{rel}:{line} in {fn}" for fn, line in _options_calls(path)
+                if fn not in OPTIONS_MAKERS.get(rel, set())]
+    assert bad == []
+    calls = _options_calls(PKG / "experiments" / "run_spec.py")
+    assert [fn for fn, _ in calls] == ["simulation_options"]
+
+
+def test_the_options_rule_sees_a_call_in_a_function(tmp_path):
+    """The checker itself: a call inside a method is found with its function's name."""
+    probe = tmp_path / "probe.py"
+    probe.write_text("class A:\n    def build(self, s):\n"
+                     "        return sim.SimulationOptions(duration=s.duration)\n")
+    assert _options_calls(probe) == [("build", 3)]
+
+
 MAX_MODULE_LINES = 500
 """House rule: small modules. A module that grows past this is split by concept (keeping its
 import path with re-exports, as simulation/kernels.py and experiments/spec.py do)."""
 
 
-OVER_LIMIT_PENDING = {"bench.py": 545, "experiments/spec.py": 667, "model/urdf.py": 574,
-                      "simulation/kernels.py": 737}
+OVER_LIMIT_PENDING = {"bench.py": 545, "model/urdf.py": 574, "simulation/kernels.py": 737}
 """Modules still over the limit, with their size when the rule came in (2026-12-17): their
 splits by concept were written on a branch while these files changed on others, and wait to
 be redone on today's code. A ratchet: none of them may grow, and none may be added."""

@@ -221,6 +221,57 @@ def plant_spec_from_args(args):
                      urdf=args.plant_urdf)
 
 
+def _setting_type(setting):
+    """The argparse type of a run setting's flag (its kind and bound, `experiments.settings`)."""
+    if setting.kind == "floats":
+        return float_list
+    if setting.kind == "float":
+        return {"> 0": positive_float, "≥ 0": non_negative_float}.get(setting.bound, float)
+    if setting.kind == "int":
+        return {"≥ 1": positive_int, "≥ 0": non_negative_int}.get(setting.bound, int)
+    return str
+
+
+def add_setting_arguments(p, command: str) -> None:
+    """The flags of the run settings `command` offers (``run``, ``tune``), from the settings
+    table (`experiments.settings.RUN_SETTINGS`: spelling, type, bound, choices, default, help);
+    the settings of a group (robot, sensor, plant, gains) come with the group's options."""
+    from ..experiments.settings import command_settings
+
+    for s in command_settings(command):
+        if s.kind == "group":
+            continue
+        if command in s.positional:
+            p.add_argument(s.dest, metavar=s.metavar, help=s.help_for(command))
+            continue
+        kwargs = ({"choices": s.valid_choices()} if s.kind == "choice"
+                  else {"type": _setting_type(s), "metavar": s.metavar})
+        p.add_argument(s.flag, dest=s.dest, default=s.default_for(command),
+                       help=s.help_for(command), **kwargs)
+
+
+GROUP_VALUES = {
+    "torque_limit": lambda args: args.torque_limit,
+    "package_dirs": lambda args: robot_options(args)["package_dirs"],
+    "lock_joints": lambda args: robot_options(args)["lock_joints"],
+    "gains": lambda args: dict(args.gain) or None,
+    "sensor": sensor_from_args,
+    "plant": plant_spec_from_args,
+    "adapt_friction": lambda args: args.adapt_friction,
+}
+"""How a command's parsed options give the value of each run setting of a group."""
+
+
+def run_spec_from_args(args, command: str, **given):
+    """The `RunSpec` of `command`'s parsed flags: every run setting it offers (the table's
+    flags, and the groups' options by `GROUP_VALUES`), then `given` values."""
+    from ..experiments.settings import RunSpec, command_settings
+
+    values = {s.name: (GROUP_VALUES[s.name](args) if s.kind == "group" else getattr(args, s.dest))
+              for s in command_settings(command)}
+    return RunSpec(**{**values, **given})
+
+
 def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -252,6 +303,7 @@ FLAGS_OF_KEYS = (
     ("home applies", "--home"), ("trajectory '", "--trajectory"), ("preset '", "--preset"),
     ("preset file", "--preset-file"), ("plant URDF", "--plant-urdf"),
     ("needs ['viscous'", "--viscous"), ("'coulomb']", "--coulomb"),
+    ("log_every", "--log-every"), ("backend", "--backend"),
 )
 """(text a library message uses for a setting, the ``oft`` flag that sets it): the library
 names its keys (``sample_rate_hz``, as in Python and experiment files); `flag_hint` adds the

@@ -10,21 +10,17 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
-from ..controllers.preset_files import bundled_preset_names
-from ..controllers.registry import CONTROLLER_NAMES
 from ..errors import ConfigError
 from .animate import html_line
 from .args import (
+    add_setting_arguments,
+    run_spec_from_args,
     add_plant_arguments,
     add_robot_arguments,
     add_sensor_arguments,
-    float_list,
     gain_names,
     gain_override,
-    non_negative_float,
-    plant_spec_from_args,
     positive_float,
-    robot_options,
     seed,
     sensor_from_args,
 )
@@ -44,41 +40,8 @@ def add_parser(sub) -> None:
     """``oft run``: simulate one closed-loop run, print a summary, write a results folder."""
     p = sub.add_parser("run", help="simulate one run (default: the paper's two-link experiment)",
                        description="Simulate the adaptive OFT controller and write a results folder.")
-    p.add_argument("--robot", default="two_link", metavar="NAME_OR_URDF",
-                   help="bundled or example-robot-data name (`oft robots`) or a .urdf path "
-                        "(default two_link)")
-    p.add_argument("--preset", default="recommended", choices=bundled_preset_names(),
-                   help="gain preset of the two-link arm (default recommended)")
-    p.add_argument("--preset-file", default=None, metavar="FILE",
-                   help="gains from a preset file (e.g. written by oft tune); warns when it was "
-                        "tuned for another robot, trajectory, limit, θ̂(0) or sensor")
-    p.add_argument("--controller", default="adaptive_oft", choices=list(CONTROLLER_NAMES),
-                   help="controller (default adaptive_oft; baselines take gains derived from "
-                        "the OFT gains)")
-    p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
-                   help="desired trajectory: T1–T3 (two-link arm), home (two sines per joint "
-                        "around the home posture; default T1 on two_link, home otherwise), or "
-                        "a .csv (t, q_<joint>…) or .toml (waypoints) file: docs/trajectories.md")
-    p.add_argument("--smoothing", type=non_negative_float, default=None, metavar="S",
-                   help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 "
-                        "for a CSV; 0 interpolates every sample)")
-    p.add_argument("--theta0-scale", type=non_negative_float, default=0.8, metavar="X",
-                   help="initial estimate θ̂(0) = X·θ (default 0.8; 0 allowed)")
-    p.add_argument("--theta0-file", default=None, metavar="FILE",
-                   help="θ̂(0) (for oft_fixed_model: its θ) from a JSON file of the "
-                        "controller's parameters, e.g. written by oft identify; replaces "
-                        "--theta0-scale")
-    p.add_argument("--q0-offset", type=float_list, default=None, metavar="A,B",
-                   help="initial position offset q(0) − q_d(0), rad; write --q0-offset=-0.1,0.2")
-    p.add_argument("--duration", type=positive_float, default=20.0, metavar="S",
-                   help="simulated time, s (default 20)")
-    p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
-                   help="RK4 step, s (default 0.001)")
+    add_setting_arguments(p, "run")
     add_robot_arguments(p)
-    p.add_argument("--home", type=float_list, default=None, metavar="Q1,Q2,…",
-                   help="home posture of the 'home' trajectory, rad, one per joint")
-    p.add_argument("--amplitude", type=positive_float, default=None, metavar="RAD",
-                   help="amplitude of the 'home' trajectory, rad (default 0.2)")
     p.add_argument("--gain", action="append", type=gain_override, default=[],
                    metavar="NAME=V1,V2,…",
                    help=f"override one gain ({', '.join(gain_names())}; symbols in "
@@ -109,20 +72,12 @@ def add_parser(sub) -> None:
 
 def cmd_run(args) -> int:
     """Run ``oft run``."""
-    from ..experiments.run_spec import (RunSpec, build_run, fresh_result_dir,
-                                        is_trajectory_file, simulate_built)
+    from ..experiments.run_spec import (build_run, fresh_result_dir, is_trajectory_file,
+                                        simulate_built)
     from ..results.storage import (check_output_folder, claim_result_folder, folder_state,
                                    save_result)
 
-    spec = RunSpec(robot=args.robot, trajectory=args.trajectory, preset=args.preset,
-                   controller=args.controller, theta0_scale=args.theta0_scale,
-                   smoothing=args.smoothing,
-                   q0_offset=args.q0_offset, duration=args.duration, dt=args.dt,
-                   torque_limit=args.torque_limit, home=args.home, amplitude=args.amplitude,
-                   gains=dict(args.gain) or None,
-                   sensor=sensor_from_args(args, args.seed),
-                   plant=plant_spec_from_args(args), adapt_friction=args.adapt_friction,
-                   preset_file=args.preset_file, theta0_file=args.theta0_file, **robot_options(args))
+    spec = run_spec_from_args(args, "run", sensor=sensor_from_args(args, args.seed))
     trajectory = Path(str(spec.trajectory)).stem if is_trajectory_file(spec.trajectory) else (
         spec.trajectory or ("T1" if spec.robot == "two_link" else "home"))
     label = Path(spec.robot).stem if spec.robot.endswith(".urdf") else spec.robot

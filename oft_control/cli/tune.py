@@ -16,6 +16,8 @@ from ..tuning.limits import (
     Q0_SPREAD_RAD,
 )
 from .args import (
+    add_setting_arguments,
+    run_spec_from_args,
     _sigterm_as_interrupt,
     add_plant_arguments,
     add_robot_arguments,
@@ -23,12 +25,8 @@ from .args import (
     bounded_int,
     non_negative_float,
     non_negative_int,
-    positive_float,
     positive_int,
-    plant_spec_from_args,
-    robot_options,
     seed,
-    sensor_from_args,
 )
 
 
@@ -42,21 +40,8 @@ def add_parser(sub) -> None:
                     "friction and armature, initial offsets, noise seeds); write a "
                     "preset file (oft run --preset-file), a report and a convergence figure. "
                     "A killed run resumes from its --study-dir.")
-    p.add_argument("robot", metavar="ROBOT_OR_URDF", help="robot name or .urdf path")
-    p.add_argument("--trajectory", default=None, metavar="NAME_OR_FILE",
-                   help="desired trajectory: T1–T3, home, or a .csv/.toml trajectory file "
-                        "(docs/trajectories.md; default T1 on two_link, home otherwise)")
-    p.add_argument("--smoothing", type=non_negative_float, default=None, metavar="S",
-                   help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 "
-                        "for a CSV; 0 interpolates every sample)")
-    p.add_argument("--duration", type=positive_float, default=6.0, metavar="S",
-                   help="simulated time of each run, s (default 6; settling needs the final "
-                        "2 s below 1e-3 rad)")
-    p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
-                   help="RK4 step, s (default 0.001)")
+    add_setting_arguments(p, "tune")
     add_robot_arguments(p)
-    p.add_argument("--theta0-scale", type=non_negative_float, default=0.0, metavar="X",
-                   help="initial estimate θ̂(0) = X·θ (default 0: no prior knowledge)")
     add_sensor_arguments(p)
     p.add_argument("--trials", type=bounded_int(MAX_TRIALS, "trials of one study"),
                    default=200, metavar="N",
@@ -138,7 +123,6 @@ def _tune(args) -> int:
     """``oft tune`` once SIGTERM is handled."""
     import shlex
 
-    from ..experiments.run_spec import RunSpec
     from ..tuning import study_folder
     from ..tuning.report import check_out_path, settled, unsettled_reasons, write_outputs
     from ..tuning.monte_carlo import PlantUncertainty
@@ -153,11 +137,7 @@ def _tune(args) -> int:
             from ..tuning.outputs import finish_pending
             with study_folder.hold(study_dir):
                 finish_pending(out, study_dir)      # a unit a kill left half renamed
-    spec = RunSpec(robot=args.robot, trajectory=args.trajectory, theta0_scale=args.theta0_scale,
-                   duration=args.duration, dt=args.dt, torque_limit=args.torque_limit,
-                   smoothing=args.smoothing,
-                   sensor=sensor_from_args(args), adapt_friction=args.adapt_friction,
-                   plant=plant_spec_from_args(args), **robot_options(args))
+    spec = run_spec_from_args(args, "tune")
     uncertainty = PlantUncertainty(inertia_pct=args.inertia_error,
                                    friction_pct=args.friction_error,
                                    armature_pct=args.armature_error, q0_spread=args.q0_spread)

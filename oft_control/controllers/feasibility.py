@@ -7,10 +7,10 @@ import pinocchio as pin
 
 from ..errors import InfeasibleTrajectoryError, format_vector
 from ..model.robot import Robot
-from ..trajectory import MultiSineTrajectory
+from ..trajectory import DesiredTrajectory
 
 
-def required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+def required_torque(robot: Robot, trajectory: DesiredTrajectory, duration: float,
                     dt: float = 1e-3) -> np.ndarray:
     """τ_d(t) = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + g(q_d) on a grid of step dt, N·m, (T, n)."""
     t = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
@@ -38,7 +38,7 @@ def _required_chunks(robot: Robot, trajectory, duration: float, dt: float):
                                for k in range(len(t))])
 
 
-def peak_required_torque(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+def peak_required_torque(robot: Robot, trajectory: DesiredTrajectory, duration: float,
                          dt: float = 1e-3) -> np.ndarray:
     """sup_t |τ_d,i| on the grid of `required_torque`, N·m (n,), computed `PEAK_CHUNK`
     samples at a time, so a long run needs no more memory than a short one (NaN when a
@@ -58,7 +58,7 @@ def _first_over(robot: Robot, trajectory, duration: float, dt: float) -> tuple[i
     return 0, 0
 
 
-def check_feasibility(robot: Robot, trajectory: MultiSineTrajectory, duration: float,
+def check_feasibility(robot: Robot, trajectory: DesiredTrajectory, duration: float,
                       dt: float = 1e-3) -> np.ndarray:
     """Return sup_t |τ_d| (N·m) or raise `InfeasibleTrajectoryError` naming the joints over limit."""
     peak = peak_required_torque(robot, trajectory, duration, dt)

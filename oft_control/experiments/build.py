@@ -23,8 +23,8 @@ from ..model.variants import perturbed_plant
 from ..controllers.base import Controller
 from ..controllers.sampled import DiscreteStateController
 from ..errors import ConfigError, OftError
-from .spec import (GAIN_SIZES, ExperimentSpec, RunConfig,
-                              parse_experiment, sensor_model)
+from .spec import (GAIN_SIZES, ExperimentSpec, RunConfig, parse_experiment, run_spec_values,
+                   sensor_model)
 from ..controllers.feasibility import check_feasibility
 from ..regressor.base import Regressor
 from ..model.robot import Robot
@@ -63,25 +63,9 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     position = [c.label for c in spec.controllers].index(run.label)
     ctrl = spec.controllers[position]
     where = f"{source}: controllers[{position}]"
-    sim, rob = spec.simulation, spec.robot
-    spec_kwargs: dict[str, Any] = dict(robot=rob.name, theta0_scale=sim.theta0_scale,
-                                       q0_offset=sim.q0_offset, duration=sim.duration,
-                                       dt=sim.dt, torque_limit=rob.torque_limit,
-                                       package_dirs=rob.package_dirs,
-                                       lock_joints=rob.lock_joints,
-                                       sensor=sensor_model(spec.sensor, 0))   # seed: per run
-    spec_kwargs.update(spec.trajectory.run_spec_values())
-    if sim.theta0_file is not None:            # relative paths: made absolute at load
-        spec_kwargs["theta0_file"] = sim.theta0_file
-    if ctrl.preset is not None:
-        spec_kwargs["preset"] = ctrl.preset
-    if ctrl.preset_file is not None:
-        spec_kwargs["preset_file"] = ctrl.preset_file
+    sim = spec.simulation
     try:
-        spec_kwargs.update(plant=spec.plant.plant_spec(base=source),
-                           adapt_friction=ctrl.adapt_friction,
-                           coulomb_smoothing=ctrl.coulomb_smoothing)
-        run_spec = RunSpec(**spec_kwargs)
+        run_spec = RunSpec(**run_spec_values(spec, ctrl, source))
         if shared is None:
             built = build_run(run_spec)
         else:
@@ -119,7 +103,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
                    if sim.theta0_file is not None and ctrl.model_scale is None
                    else scale * theta_nominal)
     sensor = sensor_model(spec.sensor, run.seed)
-    period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else sim.dt
+    period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else built.options.dt
     if ctrl.adapt_friction:                 # θ̂_f(0) = 0 whatever the scale (docs/theory.md §7)
         theta_model[built.regressor.num_parameters:] = 0.0
     setup = dataclasses.replace(built.setup, theta_model=theta_model, sample_period=period)
@@ -135,12 +119,7 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     if isinstance(controller, DiscreteStateController) and sensor.is_continuous:
         log.info("%s runs in continuous time: its finite difference becomes the dirty "
                  "derivative with time constant %g s", ctrl.name, period)
-    try:
-        options = SimulationOptions(duration=sim.duration, dt=sim.dt, q0_offset=sim.q0_offset,
-                                    error_bound=sim.error_bound,
-                                    sensor=sensor).validated(nominal.nv)
-    except ConfigError as exc:
-        raise exc.located(f"{source}: simulation") from None
+    options = dataclasses.replace(built.options, sensor=sensor)     # the run's own noise seed
     try:
         options.check_memory(n, controller.state_size, p)
     except ConfigError as exc:
@@ -161,7 +140,9 @@ def validate_runs(spec: ExperimentSpec, runs: list[RunConfig]) -> None:
     """Build one run of every (grid point, controller) among `runs`, and one of every Monte
     Carlo sample when parameters are perturbed (each draw must stay physical and feasible):
     every error surfaces before any run starts."""
-    built_keys, built_samples, shared = set(), set(), {}
+    built_keys: set[tuple[int, str]] = set()
+    built_samples: set[tuple[int, int]] = set()
+    shared: dict[str, Any] = {}
     for run in runs:
         key, sample = (run.point_index, run.label), (run.point_index, run.sample)
         perturbed = spec.perturbation.parameter_error_pct > 0

@@ -55,9 +55,9 @@ def run_inputs(robot_name: str, package_dirs: tuple[str, ...] = ()) -> dict:
     from ..results.provenance import package_version, robot_files_digest
 
     urdf, own_dirs = robot_urdf(robot_name)
-    package_dirs = tuple(Path(d) for d in package_dirs) + own_dirs
+    dirs = tuple(Path(d) for d in package_dirs) + own_dirs
     try:
-        files = robot_files_digest(urdf, package_dirs) if urdf is not None else None
+        files = robot_files_digest(urdf, dirs) if urdf is not None else None
     except (OSError, ValueError, SyntaxError) as exc:   # lxml's XMLSyntaxError is a SyntaxError
         raise ConfigError(f"robot.name = {robot_name!r}: cannot read {str(urdf)!r} to take its "
                           f"digest: {exc}") from None

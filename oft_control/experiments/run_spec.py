@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from typing import Any
 from datetime import datetime
 from pathlib import Path
 
@@ -27,12 +28,11 @@ from ..regressor.two_link import TwoLinkRegressor
 from ..results.sim_result import SimResult
 from ..model.robot import Robot
 from ..model.catalog import load_robot
-from ..simulation import SensorModel
-from ..model.plant_spec import PlantSpec
 from ..simulation import PinocchioPlant, SimulationOptions
 from ..model.engines import engine_named
 from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
+from .settings import RunSpec, options_settings
 from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
                          home_trajectory, paper_trajectory)
 
@@ -43,91 +43,6 @@ CONTROLLERS = CONTROLLER_NAMES
 TWO_LINK = "two_link"
 DEFAULT_AMPLITUDE = 0.2
 """Amplitude A (rad) of the default `home` trajectory of an n-joint arm."""
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything that defines one run.
-
-    Attributes:
-        robot: bundled name, example-robot-data name or URDF path.
-        trajectory: ``T1``/``T2``/``T3`` (two-link arm), ``home`` (any arm: two sines per
-            joint around the home posture), or the path of a ``.csv``/``.toml`` trajectory
-            file (`trajectory_file`); None: T1 on the two-link arm, home otherwise.
-        preset: gain preset: ``recommended``, ``seed`` or ``high_gamma`` on the two-link arm; any other arm
-            has ``recommended`` only (gains sized per joint from the torque margin, capped by
-            inertia: `margin_sized_gains`).
-        controller: a registered controller name (`controllers.CONTROLLER_CLASSES`).
-        theta0_scale: θ̂(0) = scale · θ (0 allowed); for the fixed model, its θ = scale · θ.
-        q0_offset: q(0) − q_d(0), rad, per joint (None: start on the trajectory).
-        duration: simulated time, s.
-        dt: RK4 step, s.
-        torque_limit: τ_max per joint, N·m (None: the URDF's effort limits), or
-            ``{joint: τ_max}`` for the joints that lack one (or to override them).
-        package_dirs: folders searched first for ``package://`` meshes (ROS packages).
-        lock_joints: ``{joint: value}`` (rad or m) of joints locked out of the model, e.g. a
-            gripper (not a controlled joint; its mass becomes payload of its parent link).
-        home: home posture of the ``home`` trajectory, rad per joint (None: the robot's).
-        amplitude: amplitude of the ``home`` trajectory, rad (None: 0.2).
-        waypoints: ((t, (q_1, …, q_n)), …), s and rad: a trajectory through these waypoints
-            (with `trajectory` None), fitted like a trajectory file's waypoints.
-        smoothing: knot spacing of a trajectory file's or the waypoints' least-squares fit, s
-            (0 interpolates every sample; None: 0.1 s for a CSV, 0 for waypoints).
-        gains: overrides of single gains of the controller by name (its `gains_class`
-            fields), e.g. ``{"k_stiffness": [20, 20, 10, 5, 5, 2]}`` (applied after the
-            preset or sizing; baselines derive their defaults from the OFT gains).
-        sensor: how the controller sees the arm (`SensorModel`; default continuous time).
-        plant: what the arm really is (`PlantSpec`: engine, friction, armature, actuator lag,
-            another URDF); default the model itself.
-        adapt_friction: friction columns of the adaptive law's regressor, terms joined by
-            ``+`` from ``viscous``, ``coulomb``, ``rotor_inertia`` (None: the paper's law);
-            their Γ is sized from the torque margins and their θ̂(0) is 0.
-        coulomb_smoothing: ε of the Coulomb column tanh(q̇_d/ε), rad/s.
-        preset_file: a preset file (`controllers.preset_files`) whose gains replace the
-            preset's; ``oft run`` warns when it was tuned for something else.
-        theta0_file: a θ̂(0) file (JSON with ``parameter_names`` and ``theta`` of the
-            controller's regressor, e.g. written by ``oft identify``); it replaces
-            theta0_scale · θ (for the fixed model: its θ).
-    """
-
-    robot: str = TWO_LINK
-    trajectory: str | None = None
-    preset: str = "recommended"
-    controller: str = "adaptive_oft"
-    theta0_scale: float = 0.8
-    q0_offset: tuple[float, ...] | None = None
-    duration: float = 20.0
-    dt: float = 1e-3
-    torque_limit: tuple[float, ...] | None = None
-    home: tuple[float, ...] | None = None
-    amplitude: float | None = None
-    waypoints: tuple | None = None
-    smoothing: float | None = None
-    gains: dict | None = None
-    sensor: SensorModel = SensorModel()
-    plant: PlantSpec = PlantSpec()
-    adapt_friction: str | None = None
-    coulomb_smoothing: float = 0.01
-    preset_file: str | None = None
-    package_dirs: tuple[str, ...] = ()
-    lock_joints: dict | None = None
-    theta0_file: str | None = None
-
-    def to_dict(self) -> dict:
-        """JSON-ready copy."""
-        def plain(v):
-            if isinstance(v, tuple) and all(isinstance(x, str) for x in v):
-                return list(v)                      # package_dirs
-            if isinstance(v, (tuple, list)) and any(isinstance(x, (tuple, list)) for x in v):
-                return [plain(x) for x in v]          # waypoints: (t, (q_1, …)) pairs
-            if isinstance(v, (tuple, np.ndarray)):
-                return np.asarray(v, dtype=float).tolist()
-            if isinstance(v, dict):
-                return {k: plain(x) for k, x in v.items()}
-            if isinstance(v, (SensorModel, PlantSpec)):
-                return v.to_dict()
-            return v
-        return {k: plain(getattr(self, k)) for k in self.__dataclass_fields__}
 
 
 @dataclass
@@ -167,9 +82,8 @@ def build_run(spec: RunSpec) -> BuiltRun:
                     "coulomb_smoothing) is not used; leave it out, or use another --plant",
                     engine.name, spec.plant.friction_coefficients["smoothing"])
     robot = load_robot(spec.robot, effort_limit=spec.torque_limit, home=spec.home,
-                       package_dirs=tuple(spec.package_dirs), lock_joints=spec.lock_joints)
-    options = SimulationOptions(duration=spec.duration, dt=spec.dt, sensor=spec.sensor,
-                                q0_offset=spec.q0_offset).validated(robot.nv)
+                       package_dirs=tuple(Path(d) for d in spec.package_dirs), lock_joints=spec.lock_joints)
+    options = simulation_options(spec, robot.nv)
     plant = build_plant(spec.plant, robot)
     check_engine(spec.plant.engine, plant, options)
     if isinstance(plant, PinocchioPlant):
@@ -198,16 +112,24 @@ def build_run(spec: RunSpec) -> BuiltRun:
     return built
 
 
+def simulation_options(spec: RunSpec, num_joints: int) -> SimulationOptions:
+    """The `SimulationOptions` of a run, checked for `num_joints`: the settings marked
+    ``options`` in the table (`settings.RUN_SETTINGS`). The one place options are made from a
+    spec: `build_run` and the experiments' early checks call it."""
+    values = {s.name: getattr(spec, s.name) for s in options_settings()}
+    return SimulationOptions(**values).validated(num_joints)
+
+
 def sampled_stability_factor(built: BuiltRun, gains) -> float:
     """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
     run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
     `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
     refuse candidates before simulating them."""
-    if built.postures is None:
+    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    if built.postures is None or loop is None:
         return float("inf")
     from ..controllers.stability import arm_stability_bound
 
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
     n, p = built.robot.nv, built.setup.regressor.num_parameters
     return arm_stability_bound(gains.validated(n, p), built.postures, loop).factor
 
@@ -216,11 +138,11 @@ def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> N
     """Check the OFT gains of `controller` against the sampled loop's bound of `built`
     (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing
     in continuous time or for a law without OFT gains. `source` names the gains' origin."""
-    if built.postures is None or not isinstance(controller.gains, OFTGains):
-        return
+    gains = getattr(controller, "gains", None)
     loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
-    check_sampled_gains(controller.gains, built.postures, loop, built.robot.joint_names,
-                        source=source)
+    if built.postures is None or loop is None or not isinstance(gains, OFTGains):
+        return
+    check_sampled_gains(gains, built.postures, loop, built.robot.joint_names, source=source)
 
 
 def _gain_source(spec: RunSpec, robot: Robot) -> str:
@@ -264,6 +186,7 @@ def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, DesiredTrajectory]:
                                    waypoint_samples)
 
     two_link = _is_two_link(robot)
+    trajectory: Any        # a SplineTrajectory or a MultiSineTrajectory (a DesiredTrajectory)
     name = spec.trajectory or ("T1" if two_link else HOME_TRAJECTORY_NAME)
     if spec.waypoints is not None and spec.trajectory is not None:
         raise ConfigError(f"give a trajectory ({spec.trajectory!r}) or waypoints, not both")
@@ -395,7 +318,7 @@ def preset_context(spec: RunSpec, robot: Robot) -> dict:
 
 def preset_file_gains(spec: RunSpec, robot: Robot, regressor: Regressor):
     """The OFT gains of `spec.preset_file`; warns (log) when it was tuned for another task."""
-    preset = load_preset_file(resolve_path(spec.preset_file))
+    preset = load_preset_file(resolve_path(str(spec.preset_file)))
     gains = preset_gains(preset)
     check_preset_sizes(preset, gains, robot, regressor, friction=bool(spec.adapt_friction))
     for line in preset.mismatches(preset_context(spec, robot)):
@@ -446,7 +369,7 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) ->
     from ..regressor.friction import (FRICTION_COLUMNS, FrictionAwareRegressor,
                                       friction_column_peaks)
 
-    terms = [t.strip() for t in spec.adapt_friction.split("+")]
+    terms = [t.strip() for t in (spec.adapt_friction or "").split("+")]
     unknown = [t for t in terms if t not in FRICTION_COLUMNS]
     if unknown or not terms:
         raise ConfigError(f"adapt_friction = {spec.adapt_friction!r}: unknown term(s) "

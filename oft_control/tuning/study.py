@@ -139,6 +139,16 @@ def file_digests(spec: RunSpec) -> dict:
                                                    "θ̂(0) file"))}
 
 
+def with_later_settings(old: dict) -> dict:
+    """A stored fingerprint with the run settings added since it was written at their
+    defaults (a study made before a setting existed ran at its default, so it resumes)."""
+    if not isinstance(old.get("task"), dict):
+        return old
+    defaults = RunSpec().to_dict()
+    return {**old, "task": {**{k: v for k, v in defaults.items() if k not in old["task"]},
+                            **old["task"]}}
+
+
 def differences(old, new, prefix: str = "") -> list[str]:
     """'key: study X, now Y' for every leaf where two fingerprints differ (dotted keys)."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -301,7 +311,7 @@ def open_study(request: TuneRequest, space: SearchSpace):
     except study_folder.REPLAY_ERRORS as exc:
         raise study_folder.replay_error(request.study_dir, exc) from None
     if existing:
-        old = study.user_attrs.get("fingerprint") or {}
+        old = with_later_settings(study.user_attrs.get("fingerprint") or {})
         if old != fingerprint and "files" not in old:
             raise ConfigError("the folder holds a study made by an earlier oft_control (its "
                               "fingerprint does not cover the task's files); it cannot be "

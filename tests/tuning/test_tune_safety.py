@@ -266,7 +266,8 @@ def test_the_fingerprint_covers_every_runspec_field_and_file_contents(tmp_path):
                "preset_file": str(ROOT / "oft_control" / "presets" / "seed.toml"),
                "waypoints": ((0.0, (0.5, 0.5)), (1.0, (0.6, 0.4))), "smoothing": 0.2,
                "package_dirs": (str(tmp_path),), "lock_joints": {"joint2": 0.1},
-               "theta0_file": str(theta0)}
+               "theta0_file": str(theta0), "error_bound": 1.0, "log_every": 10,
+               "backend": "numpy"}
     assert set(changed) == {f.name for f in dataclasses.fields(RunSpec)} - {"robot"}
     fp = _request(tmp_path, spec=base).fingerprint()
     for name, value in changed.items():
