@@ -74,6 +74,8 @@ class RunSetting:
         group: the group that reads and writes it (`GROUPS`), for kind ``group``.
         toml_kind: the experiment key's value kind (`experiments.sections`) when it is not
             the one of `kind` (a group's key).
+        flag_doc, toml_doc: where a group's flags and keys are, for the table of
+            docs/running.md (`markdown_rows`).
     """
 
     name: str
@@ -94,6 +96,8 @@ class RunSetting:
     options: bool = False
     group: str | None = None
     toml_kind: str | None = None
+    flag_doc: str | None = None
+    toml_doc: str | None = None
 
     @property
     def dest(self) -> str:
@@ -211,6 +215,7 @@ class RunSpec:
              "(default two_link)", help_by_command={"tune": "robot name or .urdf path"})
     trajectory: str | None = setting(
         "str", None, flag="--trajectory", metavar="NAME_OR_FILE",
+        toml_doc="[trajectory] name, file",
         commands=COMMANDS,
         help="desired trajectory: T1–T3 (two-link arm), home (two sines per joint around the "
              "home posture; default T1 on two_link, home otherwise), or a .csv (t, q_<joint>…) "
@@ -224,6 +229,7 @@ class RunSpec:
         help="gain preset of the two-link arm (default recommended)")
     controller: str = setting(
         "choice", "adaptive_oft", choices=tuple(CONTROLLER_NAMES), flag="--controller",
+        toml_doc="[[controllers]] name",
         commands=("run",),
         help="controller (default adaptive_oft; baselines take gains derived from the OFT "
              "gains)")
@@ -258,17 +264,22 @@ class RunSpec:
         "float", None, unit="rad", bound="> 0", flag="--amplitude", metavar="RAD",
         commands=("run",), toml="trajectory.amplitude",
         help=f"amplitude of {_HOME}, rad (default 0.2)")
-    waypoints: tuple | None = setting("group", None, group="trajectory")
+    waypoints: tuple | None = setting("group", None, group="trajectory",
+                                      toml_doc="[[trajectory.waypoints]] t, q")
     smoothing: float | None = setting(
         "float", None, unit="s", bound="≥ 0", flag="--smoothing", metavar="S",
         commands=COMMANDS, toml="trajectory.smoothing",
         help="knot spacing of a trajectory file's least-squares fit, s (default 0.1 for a CSV; "
              "0 interpolates every sample)")
     gains: dict | None = setting("group", None, group="gains", flag="--gain",
-                                 commands=("run",))
+                                 commands=("run",), toml_doc="[[controllers]] gains, gain_scale")
     sensor: SensorModel = setting("group", None, group="sensor", commands=COMMANDS,
-                                  options=True, default_factory=_default_sensor)
-    plant: PlantSpec = setting("group", PlantSpec(), group="plant", commands=COMMANDS)
+                                  options=True, default_factory=_default_sensor,
+                                  flag_doc="`--sample-rate`, … (sensor options)",
+                                  toml_doc="[sensor]")
+    plant: PlantSpec = setting("group", PlantSpec(), group="plant", commands=COMMANDS,
+                               flag_doc="`--plant`, `--friction`, … (plant options)",
+                               toml_doc="[plant]")
     adapt_friction: str | None = setting(
         "group", None, group="plant", flag="--adapt-friction", commands=COMMANDS,
         toml="controllers.adapt_friction", toml_kind="str")
@@ -343,3 +354,24 @@ def section_settings(section: str) -> list[RunSetting]:
 def options_settings() -> list[RunSetting]:
     """The settings that are `SimulationOptions` fields."""
     return [s for s in RUN_SETTINGS.values() if s.options]
+
+
+def markdown_rows() -> list[str]:
+    """The rows of the run settings' table in docs/running.md: setting, its ``oft run`` and
+    ``oft tune`` flag, its experiment key, its unit."""
+    def flag(s: RunSetting, command: str) -> str:
+        if command in s.positional:
+            return f"{s.metavar} (positional)"
+        if command not in s.commands:
+            return ""
+        return s.flag_doc or f"`{s.flag}`"
+
+    def key(s: RunSetting) -> str:
+        if s.toml_doc:
+            return f"`{s.toml_doc}`"
+        if s.toml is None:
+            return ""
+        return f"`[[controllers]] {s.key}`" if s.section == "controllers" \
+            else f"`[{s.section}] {s.key}`"
+    return [f"| `{s.name}` | {flag(s, 'run')} | {flag(s, 'tune')} | {key(s)} | {s.unit} |"
+            for s in RUN_SETTINGS.values()]

@@ -40,7 +40,8 @@ def test_every_entry_is_well_formed():
         assert not s.commands or s.flag or s.kind == "group", s.name
         if s.kind == "group" and s.commands:
             assert s.name in GROUP_VALUES, s.name
-        assert s.name in RunSpec.__doc__, f"{s.name}: document it in RunSpec's Attributes"
+        assert f"\n        {s.name}: " in str(RunSpec.__doc__), \
+            f"{s.name}: document it in RunSpec's Attributes"
 
 
 def test_options_entries_are_the_simulation_options_fields_with_their_defaults():
@@ -164,3 +165,15 @@ def test_a_study_written_before_a_setting_existed_resumes_at_its_default(tmp_pat
     assert differences(with_later_settings(old), fingerprint) == []
     other = TuneRequest(spec=RunSpec(log_every=10), trials=2, study_dir=tmp_path).fingerprint()
     assert differences(with_later_settings(old), other) == ["task.log_every: study 1, now 10"]
+
+
+def test_the_docs_table_lists_every_setting_as_the_table_does():
+    """docs/running.md's run-settings table is `markdown_rows()` (one row per RunSpec field):
+    a new entry needs its row, an edited flag or key shows there."""
+    from oft_control.experiments.settings import markdown_rows
+
+    text = (ROOT / "docs" / "running.md").read_text()
+    section = text.split("## Run settings: one table", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    assert rows == markdown_rows()
+    assert len(rows) == len(RUN_SETTINGS)
