@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
+from .settings import path_settings
 
 
 def looks_like_path(name: str) -> bool:
@@ -107,31 +108,33 @@ def _relative_to(value, base: Path):
 def resolve_relative_paths(data: dict, base: Path) -> None:
     """One rule for every file an experiment file names: a relative path is relative to the
     file that names it (`base`, its folder), wherever it appears — ``[robot] name`` (a URDF
-    path; names such as ``ur5`` stay names), ``[plant] urdf``, ``[[controllers]]
-    preset_file``, ``[robot] package_dirs``, ``[trajectory] file``, ``[simulation] theta0_file``, and the
-    same keys given as
-    sweep values. Paths are made absolute in
-    `data`, so that a worker in another folder reads the same files."""
+    path; names such as ``ur5`` stay names), ``[plant] urdf``, ``[robot] package_dirs``,
+    ``[trajectory] file``, the run settings that are files (`settings.path_settings`:
+    ``[[controllers]] preset_file``, ``[simulation] theta0_file``), and the same keys given as
+    sweep values. Paths are made absolute in `data`, so that a worker in another folder reads
+    the same files."""
     robot = data.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("name"), str):
         robot["name"] = resolve_robot_name(robot["name"], base)
     if isinstance(robot, dict) and isinstance(robot.get("package_dirs"), list):
         robot["package_dirs"] = [_relative_to(d, base) for d in robot["package_dirs"]]
-    simulation = data.get("simulation")
-    if isinstance(simulation, dict) and isinstance(simulation.get("theta0_file"), str):
-        simulation["theta0_file"] = _relative_to(simulation["theta0_file"], base)
     trajectory = data.get("trajectory")
     if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
         trajectory["file"] = _relative_to(trajectory["file"], base)
     plant = data.get("plant")
     if isinstance(plant, dict) and isinstance(plant.get("urdf"), str):
         plant["urdf"] = _relative_to(plant["urdf"], base)
-    for table in data.get("controllers") or []:
-        if isinstance(table, dict) and isinstance(table.get("preset_file"), str):
-            table["preset_file"] = _relative_to(table["preset_file"], base)
+    for s in path_settings():             # the run settings that are files (theta0_file, …)
+        tables = (data.get("controllers") or []) if s.section == "controllers" \
+            else [data.get(str(s.section))]
+        for table in tables:
+            if isinstance(table, dict) and isinstance(table.get(s.key), str):
+                table[s.key] = _relative_to(table[s.key], base)
     sweep = data.get("sweep")
     if not isinstance(sweep, dict):
         return
+    paths = {str(s.toml) for s in path_settings() if s.section != "controllers"}
+    controller_paths = {s.key for s in path_settings() if s.section == "controllers"}
     for key, values in sweep.items():
         if not isinstance(values, list):
             continue
@@ -139,6 +142,6 @@ def resolve_relative_paths(data: dict, base: Path) -> None:
         if key == "robot.name":
             sweep[key] = [resolve_robot_name(v, base) if isinstance(v, str) else v
                           for v in values]
-        elif key in ("plant.urdf", "trajectory.file", "simulation.theta0_file") or (len(parts) == 3 and parts[0] == "controllers"
-                                     and parts[2] == "preset_file"):
+        elif key in ("plant.urdf", "trajectory.file") or key in paths or (
+                len(parts) == 3 and parts[0] == "controllers" and parts[2] in controller_paths):
             sweep[key] = [_relative_to(v, base) for v in values]

@@ -76,6 +76,8 @@ class RunSetting:
             the one of `kind` (a group's key).
         flag_doc, toml_doc: where a group's flags and keys are, for the table of
             docs/running.md (`markdown_rows`).
+        path: a file path: relative to the experiment file that names it
+            (`inputs.resolve_relative_paths`).
     """
 
     name: str
@@ -98,6 +100,7 @@ class RunSetting:
     toml_kind: str | None = None
     flag_doc: str | None = None
     toml_doc: str | None = None
+    path: bool = False
 
     @property
     def dest(self) -> str:
@@ -287,7 +290,7 @@ class RunSpec:
         "float", 0.01, unit="rad/s", bound="> 0", toml="controllers.coulomb_smoothing")
     preset_file: str | None = setting(
         "str", None, flag="--preset-file", metavar="FILE", commands=("run",),
-        toml="controllers.preset_file",
+        toml="controllers.preset_file", path=True,
         help="gains from a preset file (e.g. written by oft tune); warns when it was tuned for "
              "another robot, trajectory, limit, θ̂(0) or sensor")
     package_dirs: tuple[str, ...] = setting("group", (), group="robot", flag="--package-dir",
@@ -298,7 +301,7 @@ class RunSpec:
                                        toml_kind="numbers")
     theta0_file: str | None = setting(
         "str", None, flag="--theta0-file", metavar="FILE", commands=("run",),
-        toml="simulation.theta0_file",
+        toml="simulation.theta0_file", path=True,
         help="θ̂(0) (for oft_fixed_model: its θ) from a JSON file of the controller's "
              "parameters, e.g. written by oft identify; replaces --theta0-scale")
     error_bound: float = setting(
@@ -349,6 +352,11 @@ def command_settings(command: str) -> list[RunSetting]:
 def section_settings(section: str) -> list[RunSetting]:
     """The settings that are keys of an experiment file's `section`."""
     return [s for s in RUN_SETTINGS.values() if s.section == section]
+
+
+def path_settings() -> list[RunSetting]:
+    """The settings that are file paths given as experiment keys."""
+    return [s for s in RUN_SETTINGS.values() if s.path and s.toml is not None]
 
 
 def options_settings() -> list[RunSetting]:

@@ -177,3 +177,23 @@ def test_the_docs_table_lists_every_setting_as_the_table_does():
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     assert rows == markdown_rows()
     assert len(rows) == len(RUN_SETTINGS)
+
+
+def test_file_settings_are_relative_to_the_experiment_file(tmp_path):
+    """The settings marked ``path`` (theta0_file, preset_file) are made absolute against the
+    experiment file's folder, in their tables and as sweep values; other strings stay."""
+    from oft_control.experiments.inputs import resolve_relative_paths
+    from oft_control.experiments.settings import path_settings
+
+    assert {s.name for s in path_settings()} == {"theta0_file", "preset_file"}
+    data = {"simulation": {"theta0_file": "t.json", "backend": "numpy"},
+            "controllers": [{"name": "adaptive_oft", "preset_file": "p.toml"}],
+            "sweep": {"simulation.theta0_file": ["a.json"],
+                      "controllers.adaptive_oft.preset_file": ["q.toml"],
+                      "simulation.backend": ["auto"]}}
+    resolve_relative_paths(data, tmp_path)
+    assert data["simulation"] == {"theta0_file": str(tmp_path / "t.json"), "backend": "numpy"}
+    assert data["controllers"][0]["preset_file"] == str(tmp_path / "p.toml")
+    assert data["sweep"] == {"simulation.theta0_file": [str(tmp_path / "a.json")],
+                             "controllers.adaptive_oft.preset_file": [str(tmp_path / "q.toml")],
+                             "simulation.backend": ["auto"]}
