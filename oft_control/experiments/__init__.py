@@ -5,7 +5,7 @@ Public names are imported on first use."""
 from .._lazy import attach
 
 _EXPORTS = {
-    "RunSpec": "run_spec", "build_run": "run_spec", "run": "run_spec",
+    "RunSpec": "settings", "build_run": "run_spec", "run": "run_spec",
     "load_experiment": "spec", "parse_experiment": "spec", "expand_runs": "spec",
     "run_experiment": "runner",
 }
