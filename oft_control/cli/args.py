@@ -8,6 +8,7 @@ import signal
 import threading
 from pathlib import Path
 
+from ..experiments.settings import RUN_SETTINGS
 from ..model.engines import DEFAULT_ENGINE, ENGINES
 from ..model.friction_terms import COEFFICIENTS, FRICTION_TERMS, FRICTION_TERMS_TABLE
 
@@ -303,11 +304,13 @@ FLAGS_OF_KEYS = (
     ("home applies", "--home"), ("trajectory '", "--trajectory"), ("preset '", "--preset"),
     ("preset file", "--preset-file"), ("plant URDF", "--plant-urdf"),
     ("needs ['viscous'", "--viscous"), ("'coulomb']", "--coulomb"),
-    ("log_every", "--log-every"), ("backend", "--backend"),
+    ("backend", "--backend"),
+    *((s.name, s.flag) for s in RUN_SETTINGS.values() if s.flag and "_" in s.name),
 )
 """(text a library message uses for a setting, the ``oft`` flag that sets it): the library
 names its keys (``sample_rate_hz``, as in Python and experiment files); `flag_hint` adds the
-command line's names to a message without rewriting it."""
+command line's names to a message without rewriting it. The run settings whose names are
+identifiers (``log_every``, ``theta0_file``) come from the settings table."""
 
 
 def flag_hint(message: str, flags) -> str:
