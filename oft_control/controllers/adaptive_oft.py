@@ -19,6 +19,7 @@ raises the final error from 4.8e-4 to 2.1e-3 rad.
 from __future__ import annotations
 
 import copy
+from typing import ClassVar
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from ..errors import ConfigError
 from ..regressor.base import Regressor
 from ..trajectory import MultiSineTrajectory
 from .base import AdaptiveRegressorController, Controller, ReferenceSample, matvec, tmatvec
-from .gains import OFTGains
+from .gains import GainSet, OFTGains
 
 
 class OFTFeedback:
@@ -47,7 +48,8 @@ class OFTFeedback:
 class _OFTLaw:
     """What the two OFT laws share beyond `OFTFeedback`: their gains class and fastest mode."""
 
-    gains_class = OFTGains
+    gains_class: ClassVar[type[GainSet] | None] = OFTGains     # Controller's declaration
+    gains: OFTGains
 
     def fastest_rate(self) -> float:
         """max A (1/s): the velocity filter's pole."""

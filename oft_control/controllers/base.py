@@ -21,11 +21,15 @@ of this package (a reference sample broadcasts over the batch).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..trajectory import MultiSineTrajectory
+from .gains import GainSet, OFTGains
 
 
 @dataclass(frozen=True)
@@ -49,10 +53,12 @@ class ReferenceSample:
     regressor_rate: np.ndarray | None = None
     torque: np.ndarray | None = None
 
-    def row(self, i: int) -> "ReferenceSample":
-        """The sample at grid index i (views, no copies)."""
-        return ReferenceSample(**{f.name: (None if getattr(self, f.name) is None
-                                           else getattr(self, f.name)[i]) for f in fields(self)})
+    def row(self, i: int | np.ndarray) -> "ReferenceSample":
+        """The sample at grid index i (views, no copies), or the samples at an index array i
+        (copies, leading axis len(i))."""
+        values: dict[str, Any] = {f.name: (None if getattr(self, f.name) is None
+                                           else getattr(self, f.name)[i]) for f in fields(self)}
+        return ReferenceSample(**values)
 
     def rows(self) -> list["ReferenceSample"]:
         """All samples of a grid, in order."""
@@ -74,7 +80,7 @@ class ControllerSetup:
 
     regressor: object
     trajectory: MultiSineTrajectory
-    oft_gains: object
+    oft_gains: OFTGains
     theta_model: np.ndarray
     sample_period: float
 
@@ -84,19 +90,23 @@ class Controller(ABC):
 
     name: str = "controller"
     trajectory: MultiSineTrajectory
-    gains_class: type | None = None
+    gains_class: ClassVar[type[GainSet] | None] = None
     """The `GainSet` class of this controller's gains (its names are the TOML/CLI names)."""
 
     @classmethod
     def default_gains(cls, setup: ControllerSetup):
         """This controller's gains for an arm: derived from the OFT gains of the setup."""
+        if cls.gains_class is None:
+            raise ConfigError(f"controller {cls.name!r} has no gains_class to derive its "
+                              f"gains from the OFT gains")
         return cls.gains_class.from_oft(setup.oft_gains)
 
     @classmethod
     def from_setup(cls, setup: ControllerSetup, gains) -> "Controller":
         """Build the controller from a setup and its gains: the default is the signature of
         the regressor-based laws, (regressor, trajectory, gains, model parameters)."""
-        return cls(setup.regressor, setup.trajectory, gains, setup.theta_model)
+        build: Callable[..., Controller] = cls      # a subclass's __init__ takes these four
+        return build(setup.regressor, setup.trajectory, gains, setup.theta_model)
 
     @property
     @abstractmethod

@@ -10,9 +10,13 @@ can list the names cheaply.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import Field, dataclass, field, fields, replace
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from ..errors import ConfigError
+
+if TYPE_CHECKING:                 # numpy only when gains are used (module docstring)
+    import numpy as np
 
 
 def joint_gain(doc: str):
@@ -47,16 +51,23 @@ def positive_vector(name: str, value, size: int | None):
 class GainSet:
     """Base of the gain dataclasses: validation, scaling, dict round trip, field sizes."""
 
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]   # every subclass is a dataclass
+
+    @classmethod
+    def from_oft(cls, oft: OFTGains) -> GainSet:
+        """This controller's gains derived from the OFT gains of an arm (each subclass)."""
+        raise NotImplementedError(f"{cls.__name__} does not derive its gains from the OFT gains")
+
     @classmethod
     def field_sizes(cls) -> dict[str, str]:
         """{gain name: "joint" | "parameter" | "scalar"}, in field order."""
-        return {f.name: f.metadata["size"] for f in fields(cls)}  # type: ignore[arg-type]
+        return {f.name: f.metadata["size"] for f in fields(cls)}
 
     def validated(self, num_joints: int, num_parameters: int | None):
         """A copy with every gain checked (finite, > 0) and broadcast to its size; with
         `num_parameters` None the per-parameter gains are kept as they are."""
         values = {}
-        for f in fields(self):  # type: ignore[arg-type]
+        for f in fields(self):
             kind = f.metadata["size"]
             if kind == "parameter" and num_parameters is None:
                 values[f.name] = getattr(self, f.name)
@@ -101,7 +112,7 @@ class GainSet:
         import numpy as np
 
         return {f.name: np.asarray(getattr(self, f.name)).tolist()
-                for f in fields(self)}  # type: ignore[arg-type]
+                for f in fields(self)}
 
     @classmethod
     def from_dict(cls, d: dict):
@@ -134,13 +145,15 @@ class OFTGains(GainSet):
         """The OFT gains of an arm are themselves (the baselines derive theirs from them)."""
         return oft
 
-    k_damping: object = joint_gain("K_ϑ, N·m")
-    k_stiffness: object = joint_gain("K_σ, N·m")
-    sigma: object = scalar_gain("σ, 1/rad")
-    filter_pole: object = joint_gain("A, 1/s")
-    filter_gain: object = joint_gain("B")
-    adaptation_gain: object = parameter_gain("Γ")
-    xi: object = scalar_gain("ξ")
+    # validated: an array per joint or parameter, a float per scalar ((B, ·) arrays, and
+    # (B, 1) for the scalars, in a controller stacked for a batch)
+    k_damping: np.ndarray = joint_gain("K_ϑ, N·m")
+    k_stiffness: np.ndarray = joint_gain("K_σ, N·m")
+    sigma: float | np.ndarray = scalar_gain("σ, 1/rad")
+    filter_pole: np.ndarray = joint_gain("A, 1/s")
+    filter_gain: np.ndarray = joint_gain("B")
+    adaptation_gain: np.ndarray = parameter_gain("Γ")
+    xi: float | np.ndarray = scalar_gain("ξ")
 
     def broken_conditions(self) -> list[str]:
         """The condition of docs/theory.md §4 on the update gain that these gains break,

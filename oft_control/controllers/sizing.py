@@ -288,8 +288,8 @@ def _bound_message(gains, postures, loop, names, bound, source, g_m, verdict) ->
                               if loop.delay_samples else "")
     k = int(np.argmin(np.abs(postures.times - bound.time)))
     m_eff = 1.0 / np.diag(postures.inverse_inertia[k])
-    shares = np.argsort(bound.participation)[::-1]
-    shares = [int(i) for i in shares if bound.participation[i] >= 0.1][:4]
+    order = np.argsort(bound.participation)[::-1]
+    shares = [int(i) for i in order if bound.participation[i] >= 0.1][:4]
     joints = ", ".join(f"{names[i]} ({100 * bound.participation[i]:.0f} %, K_ϑ = "
                        f"{float(gains.k_damping[i]):.3g}, K_σ = {float(gains.k_stiffness[i]):.3g}"
                        f" N·m, effective inertia {m_eff[i]:.3g} kg·m²)" for i in shares)

@@ -219,3 +219,15 @@ def test_pd_fd_gravity_sampled_closed_loop(arm):
     expected = (gains.stiffness * (ref.q - y)[1:]
                 + gains.damping * (ref.qd[1:] - (y[1:] - y[:-1]) / 1e-3) + ref.torque[1:])
     assert np.allclose(r.tau_cmd[1:], expected, atol=1e-9)
+
+
+def test_default_gains_without_a_gains_class_is_a_config_error():
+    """A controller class that declares no gains_class: `default_gains` raises a ConfigError
+    naming it (before: AttributeError, 'NoneType' object has no attribute 'from_oft')."""
+    from oft_control.controllers.base import Controller
+
+    class Bare(Controller):
+        name = "bare"
+
+    with pytest.raises(ConfigError, match="controller 'bare' has no gains_class"):
+        Bare.default_gains(None)
