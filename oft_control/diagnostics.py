@@ -147,7 +147,7 @@ def gravity_bound(robot: Robot, samples: int = GRAVITY_SAMPLES, seed: int = 0,
             gi = float(pin.computeGeneralizedGravity(model, data, q)[i])
             dg = pin.computeGeneralizedGravityDerivatives(model, data, q)[i]
             return dg if gi >= 0 else -dg
-        best_samples = qs[np.argsort(g[:, i])[qs.shape[0] - starts:]] if starts > 0 else []
+        best_samples = qs[np.argsort(g[:, i])[qs.shape[0] - starts:]] if starts > 0 else qs[:0]
         for start in [home, *best_samples]:
             best[i] = max(best[i], _ascend(value, gradient, start.copy(), lo, hi))
     return best

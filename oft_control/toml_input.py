@@ -14,6 +14,7 @@ import os
 import re
 import stat
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 
 from .errors import ConfigError
@@ -73,6 +74,7 @@ def depth(document) -> int:
     deepest, stack = 0, [(document, 1)]
     while stack:
         value, level = stack.pop()
+        children: Iterable[object]
         if isinstance(value, dict):
             children = value.values()
         elif isinstance(value, list):

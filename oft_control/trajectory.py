@@ -131,12 +131,14 @@ class MultiSineTrajectory:
 
 _PI = np.pi
 PAPER_TRAJECTORIES: dict[str, MultiSineTrajectory] = {
-    "T1": MultiSineTrajectory("T1", [_PI / 3, _PI / 6], [[_PI / 12], [-_PI / 24]],
-                              [[2.0], [2.0]], [2.0, 2.0]),
-    "T2": MultiSineTrajectory("T2", [_PI / 4, _PI / 3], [[_PI / 9], [_PI / 6]],
-                              [[2.0], [1.5]], [2.0, 1.8]),
-    "T3": MultiSineTrajectory("T3", [_PI / 3, _PI / 6], [[_PI / 16, _PI / 48], [-_PI / 32, _PI / 48]],
-                              [[2.0, 4.0], [2.0, 3.0]], [2.0, 2.0]),
+    "T1": MultiSineTrajectory("T1", np.array([_PI / 3, _PI / 6]),
+                              np.array([[_PI / 12], [-_PI / 24]]),
+                              np.array([[2.0], [2.0]]), np.array([2.0, 2.0])),
+    "T2": MultiSineTrajectory("T2", np.array([_PI / 4, _PI / 3]), np.array([[_PI / 9], [_PI / 6]]),
+                              np.array([[2.0], [1.5]]), np.array([2.0, 1.8])),
+    "T3": MultiSineTrajectory("T3", np.array([_PI / 3, _PI / 6]),
+                              np.array([[_PI / 16, _PI / 48], [-_PI / 32, _PI / 48]]),
+                              np.array([[2.0, 4.0], [2.0, 3.0]]), np.array([2.0, 2.0])),
 }
 """The two-link trajectories of docs/theory.md §5 (T2 is infeasible under (150, 15) N·m)."""
 

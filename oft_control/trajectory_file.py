@@ -102,6 +102,7 @@ class SplineTrajectory:
     joint_names: tuple[str, ...] = ()
     fit: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)
+    _splines: tuple = field(init=False, repr=False, compare=False)   # q_d … q⃛_d, __post_init__
 
     def __post_init__(self) -> None:
         from scipy.interpolate import BSpline
@@ -177,7 +178,8 @@ def trajectory_from_dict(d: dict):
     """The trajectory a result's ``config["trajectory"]`` (a `to_dict`) describes."""
     from .trajectory import MultiSineTrajectory
 
-    kinds = {"spline": SplineTrajectory, "multisine": MultiSineTrajectory}
+    kinds: dict[str, type[SplineTrajectory] | type[MultiSineTrajectory]] = {
+        "spline": SplineTrajectory, "multisine": MultiSineTrajectory}
     if not isinstance(d, dict) or d.get("type") not in kinds:
         kind = d.get("type") if isinstance(d, dict) else d
         raise ConfigError(f"not a trajectory description: type {kind!r}; "

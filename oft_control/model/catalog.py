@@ -65,10 +65,8 @@ def bundled_robot_names() -> list[str]:
 
 
 def _erd_loaders() -> dict:
-    try:
-        from example_robot_data import robots_loader
-    except ImportError:          # the package is a dependency, but keep bundled robots usable
-        return {}
+    from example_robot_data import robots_loader
+
     loaders = dict(robots_loader.ROBOTS)
     for name, cls in ERD_LOADER_FIXES.items():
         if hasattr(robots_loader, cls):
@@ -146,6 +144,7 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
 
     info = read_urdf(Path(path), tuple(Path(d) for d in package_dirs), use_cache=True)
     name = name or info.path.stem
+    failure: ValueError | RuntimeError | None
     with captured_stderr() as err:
         try:
             model = pin.buildModelFromXML(info.xml)

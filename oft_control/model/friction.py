@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -116,9 +117,6 @@ class JointFriction:
             COEFFICIENTS[c].check(arr.tolist())
             arr.setflags(write=False)
             object.__setattr__(self, c, arr)
-        flat = self._flat_vector()           # built once: the numpy loop's torque() at every
-        flat.setflags(write=False)           # RK4 stage reads it
-        object.__setattr__(self, "_flat", flat)
 
     # --- sizes and terms -----------------------------------------------------------------
     @property
@@ -162,6 +160,14 @@ class JointFriction:
         """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_torque_flat` (a copy)."""
         return self._flat.copy()
 
+    @cached_property
+    def _flat(self) -> np.ndarray:
+        """The vector of `to_flat`, built once (read-only): the numpy loop's `torque` reads
+        it at every RK4 stage."""
+        flat = self._flat_vector()
+        flat.setflags(write=False)
+        return flat
+
     def _flat_vector(self) -> np.ndarray:
         n = self.num_joints
         blocks = []
@@ -204,16 +210,18 @@ class JointFriction:
 
 # --- presets -----------------------------------------------------------------------------------
 
-CICESE_TWO_LINK_FRICTION = JointFriction("viscous+coulomb", viscous=(2.288, 0.175),
-                                         coulomb=(7.17, 1.734), smoothing=DEFAULT_SMOOTHING)
+CICESE_TWO_LINK_FRICTION = JointFriction("viscous+coulomb", viscous=np.array([2.288, 0.175]),
+                                         coulomb=np.array([7.17, 1.734]),
+                                         smoothing=DEFAULT_SMOOTHING)
 """Viscous + Coulomb friction of the CICESE two-link direct-drive arm (Reyes & Kelly,
 Mechatronics 11, 2001): f_v = (2.288, 0.175) N·m·s/rad, f_c = (7.17, 1.734) N·m, ε = 0.01 rad/s."""
 
 PANDA_SIGMOID_FRICTION = JointFriction(
     "sigmoid",
-    sigmoid_amplitude=(0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489),
-    sigmoid_slope=(5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336),
-    sigmoid_offset=(0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047, 0.0035526))
+    sigmoid_amplitude=np.array([0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489]),
+    sigmoid_slope=np.array([5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336]),
+    sigmoid_offset=np.array([0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047,
+                             0.0035526]))
 """Sigmoid friction of the Franka Emika Panda's 7 joints identified by Gaz, Cognetti, Oliva,
 Robuffo Giordano and De Luca (IEEE RA-L 4(4), 2019): A (N·m), α (s/rad), s (rad/s)."""
 

@@ -39,7 +39,8 @@ class Robot:
     name: str
     urdf_path: Path | None = None
     package_dirs: tuple[Path, ...] = ()
-    effort_limit: np.ndarray = field(default=None)  # type: ignore[assignment]
+    # None → the model's limits, set in __post_init__ (the field holds an array afterwards)
+    effort_limit: np.ndarray = field(default=None)  # type: ignore[arg-type]
     home: np.ndarray | None = None
     locked_joints: dict[str, float] = field(default_factory=dict)
     source: str = "urdf"

@@ -16,7 +16,7 @@ def perturbed_plant(robot: Robot, payload_mass_kg: float, payload_com_m,
 
     pct = parameter_error_pct / 100.0
     model = robot.model
-    pi = []
+    blocks = []
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
         mass, lever, rot = inertia.mass, np.array(inertia.lever), np.array(inertia.inertia)
@@ -24,8 +24,8 @@ def perturbed_plant(robot: Robot, payload_mass_kg: float, payload_com_m,
             mass *= 1 + rng.uniform(-pct, pct)
             lever = lever * (1 + rng.uniform(-pct, pct, 3))
             rot = _perturbed_inertia(rot, pct, rng, model.names[j])
-        pi.append(pin.Inertia(mass, lever, rot).toDynamicParameters())
-    pi = np.concatenate(pi)
+        blocks.append(pin.Inertia(mass, lever, rot).toDynamicParameters())
+    pi = np.concatenate(blocks)
     if payload_mass_kg > 0:
         payload = pin.Inertia(payload_mass_kg, np.array(payload_com_m, float),
                               np.zeros((3, 3)))

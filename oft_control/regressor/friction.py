@@ -175,6 +175,9 @@ def friction_column_peaks(regressor: FrictionAwareRegressor, trajectory, duratio
                           dt: float = 1e-3) -> np.ndarray:
     """sup_t |Y_c,i(t)| of the appended blocks along a trajectory on [0, duration]: (k, n),
     evaluated `CHUNK` samples at a time (bounded memory for long runs)."""
+    if not (np.isfinite(duration) and duration >= 0):     # else no sample: no peak to return
+        raise ConfigError(f"friction column peaks: duration = {duration!r} s must be a finite "
+                          f"number ≥ 0", value=duration, valid=">= 0")
     samples = int(round(duration / dt)) + 1
     step = duration / (samples - 1) if samples > 1 else 0.0
     n, peak = regressor.num_joints, None
@@ -187,6 +190,7 @@ def friction_column_peaks(regressor: FrictionAwareRegressor, trajectory, duratio
         diag = np.abs(cols[:, np.arange(n)[None, :], np.arange(cols.shape[-1]).reshape(-1, n)])
         part = diag.max(axis=0)                             # (k, n)
         peak = part if peak is None else np.maximum(peak, part)
+    assert peak is not None                       # samples ≥ 1 for a duration ≥ 0
     return peak
 
 

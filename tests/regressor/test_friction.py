@@ -195,6 +195,18 @@ def test_gain_rule_on_two_link_t1(two_link, closed_form):
     np.testing.assert_allclose(gamma, [1236.0, 243.7, 647.2, 63.81], rtol=1e-3)
 
 
+def test_column_peaks_at_zero_duration_and_refused_below(closed_form):
+    """Duration 0: one sample at t = 0, where q̇_d(0) = 0 (smooth start) and tanh(0) = 0, so
+    both blocks peak at 0. A negative or NaN duration has no sample: a ConfigError naming the
+    value (before: None for −1 s, numpy's "cannot convert float NaN to integer" for NaN)."""
+    reg = FrictionAwareRegressor(closed_form)
+    traj = paper_trajectory("T1")
+    np.testing.assert_array_equal(friction_column_peaks(reg, traj, 0.0), np.zeros((2, 2)))
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ConfigError, match=r"duration = .* s must be a finite number ≥ 0"):
+            friction_column_peaks(reg, traj, bad)
+
+
 def test_gain_rule_validation():
     with pytest.raises(ConfigError, match="no torque margin"):
         friction_adaptation_gains([10.0, 10.0], [12.0, 1.0], [[1.0, 1.0]])
