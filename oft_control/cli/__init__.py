@@ -41,10 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _flags(parser: argparse.ArgumentParser, args) -> set[str]:
     """The option strings of the subcommand that ran (for `args.flag_hint`)."""
-    for action in parser._subparsers._group_actions:      # the subcommands' action
-        command = action.choices.get(args.command)
-        if command is not None:
-            return set(command._option_string_actions)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):   # the subcommands' action
+            command = action.choices.get(args.command)
+            if command is not None:
+                return set(command._option_string_actions)
     return set()
 
 

@@ -47,7 +47,7 @@ def joint_units(result: SimResult) -> list[tuple[str, str]]:
     n = result.q.shape[1]
     names = [result.joint_names[i] if i < len(result.joint_names) else f"joint {i + 1}"
              for i in range(n)]
-    prismatic: set[str] = set()
+    prismatic: set[str | None] = set()                  # a nameless joint: None
     robot = result.config.get("robot") if isinstance(result.config, dict) else None
     urdf = robot.get("urdf") if isinstance(robot, dict) else None
     if urdf:
@@ -79,8 +79,9 @@ def _table(header: list[str], columns: list[np.ndarray], comments: list[str]) ->
 def export_csv(result: SimResult, source: str = "") -> dict[str, bytes]:
     """The CSV files of `result` (name → bytes); `source` names the result in the comments."""
     config = result.config if isinstance(result.config, dict) else {}
-    robot = config.get("robot") if isinstance(config.get("robot"), dict) else {}
-    controller = config.get("controller") if isinstance(config.get("controller"), dict) else {}
+    robot, controller = config.get("robot"), config.get("controller")
+    robot = robot if isinstance(robot, dict) else {}
+    controller = controller if isinstance(controller, dict) else {}
     n = result.q.shape[1]
     names = [_safe_name(result.joint_names[i]) if i < len(result.joint_names) else f"joint{i + 1}"
              for i in range(n)]

@@ -218,7 +218,7 @@ def save_result(result: SimResult, folder: Path, figures=None, overwrite: bool =
     match; False (default): the state when `save_result` starts.
     """
     folder = Path(os.path.abspath(folder))
-    if expected is not False and folder_state(folder) != expected:
+    if not isinstance(expected, bool) and folder_state(folder) != expected:   # False: no state
         raise ResultError(_changed(folder, expected, folder_state(folder)), value=str(folder))
     folder = check_output_folder(folder, overwrite)
     state = folder_state(folder)
@@ -228,7 +228,7 @@ def save_result(result: SimResult, folder: Path, figures=None, overwrite: bool =
         buf = io.BytesIO()
         # stored, not deflated: float logs deflate by ≈ 16 % only, at ≈ 25× the time of
         # writing them (0.18 vs 0.007 s CPU for a two-link 20 s run)
-        np.savez(buf, **arrays)
+        np.savez(buf, allow_pickle=True, **arrays)      # numpy's default, named for mypy
         npz = buf.getvalue()
         files = {}                      # name → digest and size of what was written (manifest)
 
@@ -460,10 +460,11 @@ def write_owned_files(folder: Path, files: dict[str, bytes]) -> list[Path]:
         raise ResultError(f"output {str(folder)!r} exists and is not a folder; choose a folder")
     listed: dict = {}
     if (folder / MANIFEST).exists():
-        listed = read_manifest(folder)
-        if listed is None:
+        manifest = read_manifest(folder)
+        if manifest is None:
             raise ResultError(f"{folder / MANIFEST} exists but was not written by oft_control; "
                               f"choose another output folder (--out)")
+        listed = manifest
     elif is_result_folder(folder):
         raise ResultError(f"{str(folder)!r} is a version-1 result (no {MANIFEST}); oft writes "
                           f"no files into it: choose an output folder with --out")

@@ -28,12 +28,13 @@ def _recorded_robot(info: dict) -> Robot:
     """
     name, urdf = info.get("name"), info.get("urdf")
     limits = info.get("torque_limit_Nm")
-    loading = {"package_dirs": tuple(d for d in info.get("package_dirs") or () if Path(d).is_dir()),
-               "lock_joints": info.get("locked_joints") or None}
+    dirs = tuple(d for d in info.get("package_dirs") or () if Path(d).is_dir())
+    locked = info.get("locked_joints") or None
     errors = []
     if name:
         try:
-            candidate = load_robot(name, effort_limit=limits, check=False, **loading)
+            candidate = load_robot(name, effort_limit=limits, check=False, package_dirs=dirs,
+                                   lock_joints=locked)
             if not urdf or (candidate.urdf_path and Path(urdf).resolve()
                             == Path(candidate.urdf_path).resolve()):
                 return candidate
@@ -41,7 +42,8 @@ def _recorded_robot(info: dict) -> Robot:
             errors.append(str(exc))
     if urdf:
         try:
-            return load_robot(urdf, effort_limit=limits, check=False, **loading)
+            return load_robot(urdf, effort_limit=limits, check=False, package_dirs=dirs,
+                              lock_joints=locked)
         except (RobotLoadError, ConfigError) as exc:
             errors.append(str(exc))
     raise ResultError(

@@ -79,7 +79,8 @@ def link_colour(geom_obj) -> tuple[float, float, float, float]:
     """RGBA of one visual: its URDF ``<material>`` colour if it has one, else the palette
     colour of the joint that moves it (the fixed base: mid grey)."""
     if geom_obj.overrideMaterial:     # the URDF gave this visual a <material> colour
-        return tuple(float(c) for c in geom_obj.meshColor)
+        r, g, b, a = (float(c) for c in geom_obj.meshColor)
+        return (r, g, b, a)
     if geom_obj.parentJoint == 0:
         return DEFAULT_MESH_RGBA
     return (*LINK_PALETTE[(geom_obj.parentJoint - 1) % len(LINK_PALETTE)], 1.0)
@@ -156,7 +157,8 @@ def _tube(points: np.ndarray, rgb, width: float, dash: float | None = None):
                 j += 1
             pieces.append(pts[k:j + 1])
             k = j
-    vertices, faces = [], []
+    vertices: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
     for piece in pieces:
         rings = _rings(piece, width / 2)
         base = sum(len(v) for v in vertices)

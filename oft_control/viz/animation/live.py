@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from contextlib import AbstractContextManager
 
 import numpy as np
 
@@ -180,7 +181,7 @@ class LiveRun:
         from .server import live_viewer
 
         times = np.linspace(0.0, duration_s, max(2, int(duration_s * 30) + 1))
-        self._context = live_viewer(port)
+        self._context: AbstractContextManager | None = live_viewer(port)
         self.server, self.vis = self._context.__enter__()
         try:
             self.stream = LiveStream(self.vis, robot, times, trajectory.evaluate(times).q, q0,

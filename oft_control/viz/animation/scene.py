@@ -213,7 +213,7 @@ def _css(rgb, alpha: float = 1.0) -> str:
 def _legend(tracks, layers, summaries, overlay: bool, shared_ghost: bool, ghost: bool,
             world: np.ndarray, duration: float) -> dict:
     """The page's legend (items with a swatch) and the labels drawn over each lane."""
-    items = []
+    items: list[dict[str, str | list[str]]] = []
     if overlay:
         for s in summaries:
             items.append({"kind": "solid", "colour": _css(s.colour), "text":

@@ -14,6 +14,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import IO
 
 from ...errors import ConfigError, ViewerError
 from ...results.sim_result import SimResult
@@ -40,7 +41,7 @@ class MeshcatServer:
         self.proc: subprocess.Popen | None = None
         self.zmq_url = ""
         self.web_url = ""
-        self._log = None
+        self._log: IO[bytes] | None = None
 
     def start(self) -> "MeshcatServer":
         """Start the child and wait until it reports its URLs."""

@@ -128,7 +128,7 @@ def pose_layer(robot: Robot, gmodel, qs: np.ndarray, tip_frame: str) -> Layer:
     corners = [_local_box(go) for go in gmodel.geometryObjects]
     lowest = math.inf
     stride = max(1, len(qs) // 100)
-    joints = []
+    joints: list[np.ndarray] = []
     for k, q in enumerate(qs):
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacements(model, data)
@@ -138,8 +138,9 @@ def pose_layer(robot: Robot, gmodel, qs: np.ndarray, tip_frame: str) -> Layer:
             joints.extend(np.array(m.translation) for m in data.oMi)
         for j in range(n_obj):
             poses[j, k] = gdata.oMg[j].homogeneous
-            if corners[j] is not None:
-                world = corners[j] @ poses[j, k, :3, :3].T + poses[j, k, :3, 3]
+            box = corners[j]
+            if box is not None:
+                world = box @ poses[j, k, :3, :3].T + poses[j, k, :3, 3]
                 lowest = min(lowest, float(world[:, 2].min()))
                 if k % stride == 0:
                     joints.extend(world)
