@@ -68,7 +68,7 @@ class BatchResult:
     plan: Plan
     raw: RawRun
     robot: PinocchioPlant
-    controllers: list[Controller]
+    controllers: Sequence[Controller]
     options: list[SimulationOptions]
     regressor: Regressor | None = None
 
@@ -343,7 +343,7 @@ def _member_metrics(plan: Plan, raw: RawRun, b: int, controller: Controller,
                                            raw.z[rows - 1, b])
         theta_final = [] if th is None else np.asarray(th).tolist()
     own = regressor or getattr(controller, "regressor", None)
-    out = {"status": status, "message": message}
+    out: dict[str, object] = {"status": status, "message": message}
     out.update(metrics_from_accumulators(acc, plan.step_times, last, raw.status[b] == 0,
                                          plan.limit))
     out.update({"theta_true": (own.plant_parameters(plant.robot, plant.friction).tolist()

@@ -55,6 +55,7 @@ class SteppingLoop(NumpyLoop):
     def rk4_step(self, k: int, s: State, first) -> State:
         """z by one RK4 step with the inputs held; (q, v) by one engine step with sat(τ) held."""
         h, zd1 = self.h, first[2]
+        assert self.held is not None       # the sample instant of this step has set it
         qm, vm, _, sat = self.held
         ctrl = self.ctrl
         zd2 = ctrl(self.grid_index(k, 1), qm, vm, s.z + 0.5 * h * zd1)[1]
@@ -75,6 +76,9 @@ def plant_refusal(engine: Engine, plant: PinocchioPlant, options: SimulationOpti
 
 def plant_factory(engine: Engine):
     """The engine's ``build(plant, dt)`` (imported from `Engine.factory` on first use)."""
+    if engine.factory is None:
+        raise ConfigError(f"engine {engine.name!r} has no factory: it is not a stepping engine",
+                          value=engine.name)
     module, _, name = engine.factory.partition(":")
     try:
         return getattr(importlib.import_module(module), name)

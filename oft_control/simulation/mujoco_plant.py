@@ -94,15 +94,6 @@ def _viscous_coulomb(friction):
             zero if friction.coulomb is None else np.asarray(friction.coulomb, float))
 
 
-def _import_mujoco():
-    try:
-        import mujoco
-    except ImportError as exc:       # a dependency, but keep the message clear
-        raise ConfigError(f"the MuJoCo plant needs the 'mujoco' package (>=4.0,<5): {exc}") \
-            from None
-    return mujoco
-
-
 @dataclass(frozen=True)
 class MujocoFriction:
     """The plant's joint friction and rotor inertia, per joint in q order.
@@ -214,7 +205,8 @@ def mujoco_urdf_xml(robot: Robot) -> str:
 
 def compile_model(robot: Robot):
     """A `mujoco.MjModel` of `robot` (no friction, limits off); `RobotLoadError` if MuJoCo fails."""
-    mujoco = _import_mujoco()
+    import mujoco
+
     xml = mujoco_urdf_xml(robot)
     try:
         model = mujoco.MjModel.from_xml_string(xml)
@@ -252,7 +244,9 @@ class MujocoPlant:
         if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)) \
                 or not math.isfinite(dt) or dt <= 0:
             raise ConfigError(f"MuJoCo timestep dt = {dt!r} must be a finite number > 0 (s)")
-        self.mujoco = _import_mujoco()
+        import mujoco
+
+        self.mujoco = mujoco
         self.robot = robot
         self.friction = joint_friction(robot, viscous, coulomb, armature, friction_model)
         self.model = compile_model(robot)

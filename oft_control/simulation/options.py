@@ -63,7 +63,7 @@ class SimulationOptions:
             raise ConfigError(f"dt = {self.dt} s is longer than duration = {self.duration} s")
         if not isinstance(self.sensor, SensorModel):
             raise ConfigError(f"sensor = {self.sensor!r} must be a SensorModel")
-        if not self.sensor.is_continuous:
+        if self.sensor.sample_rate_hz is not None:          # not is_continuous
             period = 1.0 / self.sensor.sample_rate_hz
             if not period <= self.duration:
                 raise ConfigError(
@@ -94,7 +94,7 @@ class SimulationOptions:
             raise ConfigError(f"hold_reference = {self.hold_reference!r} must be True or False")
         if self.backend not in BACKENDS:
             raise ConfigError(f"backend = {self.backend!r}; valid: {list(BACKENDS)}")
-        if not self.sensor.is_continuous:
+        if self.sensor.sample_rate_hz is not None:          # not is_continuous
             samples = self.num_steps // self.steps_per_sample + 1
             if self.sensor.delay_samples >= samples:
                 raise ConfigError(f"delay_samples = {self.sensor.delay_samples} is not shorter "

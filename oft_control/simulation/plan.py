@@ -74,9 +74,10 @@ def check_compatible(robot: Robot, controller: Controller) -> None:
 def make_plan(robot: Robot, controller: Controller, options: SimulationOptions) -> Plan:
     """Grid, reference signals and sizes of a run (or of a batch sharing them)."""
     h, steps = options.effective_dt, options.num_steps
-    if not options.sensor.is_continuous and h != options.dt:
+    rate = options.sensor.sample_rate_hz                    # None: continuous time
+    if rate is not None and h != options.dt:
         log.info("dt %.6g s does not divide the sample period %.6g s: using dt = %.6g s",
-                 options.dt, 1.0 / options.sensor.sample_rate_hz, h)
+                 options.dt, 1.0 / rate, h)
     grid = np.linspace(0.0, steps * h, 2 * steps + 1)
     ref = controller.reference(grid)
     return Plan(h=h, steps=steps, per_sample=options.steps_per_sample,

@@ -9,13 +9,15 @@ lag, integrated by the simulator's RK4:
     τ_a = sat(τ_cmd)                      (no lag), or  T_a τ̇_a = sat(τ_cmd) − τ_a  (lag).
 
 The rotor inertia J_m is the model's ``armature`` (Pinocchio's ABA includes it). Friction is
-any object with ``torque(v) -> τ_f`` (N·m, vectorised over leading axes) and ``to_dict()``.
+any object with ``torque(v) -> τ_f`` (N·m, vectorised over leading axes), ``to_dict()`` and
+``terms`` (`FrictionLaw`; e.g. `model.friction.JointFriction`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -23,6 +25,20 @@ import pinocchio as pin
 from ..errors import ConfigError, format_vector
 from ..model.engines import DEFAULT_ENGINE
 from ..model.robot import Robot
+
+
+class FrictionLaw(Protocol):
+    """What a plant's friction offers: τ_f(q̇), its description and its terms."""
+
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """Names of its terms (`model.friction_terms.FRICTION_TERMS`), e.g. ``("viscous",)``."""
+
+    def torque(self, v) -> np.ndarray:
+        """τ_f, N·m, for joint velocities v (rad/s) of shape (…, n)."""
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description (a result's ``config["plant"]["friction"]``)."""
 
 
 @dataclass
@@ -36,7 +52,7 @@ class PinocchioPlant:
     """
 
     robot: Robot
-    friction: object | None = None
+    friction: FrictionLaw | None = None
     actuator_time_constant: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -70,17 +86,18 @@ class PinocchioPlant:
         T_a τ̇_a = sat(τ_cmd) − τ_a stably and without overshoot only for dt/T_a up to ≈ 2.8,
         and a lag shorter than a step is not resolved anyway. The rule: T_a ≥ dt on every
         joint, or no lag at all (the applied torque is then sat(τ_cmd))."""
-        if not self.has_lag:
+        lag = self.actuator_time_constant
+        if lag is None:                                     # not has_lag
             return
-        short = np.flatnonzero(self.actuator_time_constant < dt * (1 - 1e-9))
+        short = np.flatnonzero(lag < dt * (1 - 1e-9))
         if short.size:
             names = self.robot.joint_names
-            detail = ", ".join(f"{names[i]} {self.actuator_time_constant[i]:g} s" for i in short)
+            detail = ", ".join(f"{names[i]} {lag[i]:g} s" for i in short)
             raise ConfigError(f"actuator lag T_a shorter than the RK4 step dt = {dt:g} s "
                               f"({detail}): the lag cannot be integrated at that step; give "
                               f"T_a ≥ {dt:g} s, a smaller dt, or no lag (then the applied "
                               f"torque is sat(τ_cmd))",
-                              value=self.actuator_time_constant[short].tolist(),
+                              value=lag[short].tolist(),
                               valid=f">= {dt:g}")
 
     def lag_rate(self, tau_saturated: np.ndarray, tau_applied: np.ndarray) -> np.ndarray:

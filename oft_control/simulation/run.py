@@ -65,8 +65,9 @@ def post_sample_function(controller: Controller, rows: list[ReferenceSample]):
 
 def reference_rows(ref: ReferenceSample) -> list[ReferenceSample]:
     """All samples of a grid as `ReferenceSample` views (built without `dataclasses.fields`)."""
-    arrays = [ref.q, ref.qd, ref.qdd, ref.qddd, ref.regressor, ref.regressor_rate, ref.torque]
-    return [ReferenceSample(ref.t[i], *(None if a is None else a[i] for a in arrays))
+    optional = [ref.regressor, ref.regressor_rate, ref.torque]
+    return [ReferenceSample(ref.t[i], ref.q[i], ref.qd[i], ref.qdd[i], ref.qddd[i],
+                            *(None if a is None else a[i] for a in optional))
             for i in range(len(ref.t))]
 
 

@@ -34,11 +34,17 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 from ..model.engines import engine_named
 from ..results.metrics import (FINAL_ERROR, MAX_ERROR_AFTER, PEAK_TORQUE_CMD, SATURATED_FRACTION,
                                SETTLING_TIME, TORQUE_LIMIT)
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from distributed import Client
 
 SETTLE_THRESHOLD_RAD = 1e-3
 """The error bound of the settling time (docs/theory.md §9), rad."""
@@ -164,8 +170,9 @@ class Evaluator:
         self.headroom, self.error_margin = headroom, error_margin
         self.workers = min(int(workers), len(members))
         self.scheduler = scheduler
-        self._pool = None
-        self._client = self._remote = None
+        self._pool: ProcessPoolExecutor | None = None
+        self._client: Client | None = None
+        self._remote: list | None = None            # the client's futures of [setup, members]
 
     def __enter__(self) -> "Evaluator":
         if self.scheduler is not None:
@@ -197,6 +204,7 @@ class Evaluator:
         if self._client is not None:
             from ..experiments.dask_client import completed
 
+            assert self._remote is not None          # scattered with the client (__enter__)
             setup, members = self._remote
             futures = [self._client.submit(_member_batch, m, gains, setup, members, pure=False)
                        for m in ms]

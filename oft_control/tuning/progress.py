@@ -32,7 +32,8 @@ class TuneProgress(Progress):
             text += f", best {self.best:.4g}"
         return text
 
-    def step(self, best: float | None = None) -> None:
-        """One more trial finished; `best`: the best objective so far."""
+    def trial_done(self, best: float | None = None) -> None:
+        """One more trial finished; `best`: the best objective so far (`Progress.step`, whose
+        label is a run id, is not overridden: a trial has a score instead)."""
         self.best = best
-        super().step(f"best {best:.4g}" if best is not None else "")
+        self.step(f"best {best:.4g}" if best is not None else "")

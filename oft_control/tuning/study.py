@@ -4,8 +4,8 @@ The task (arm, plant, trajectory, torque limits, sensor, θ̂(0), duration) is b
 first — an infeasible trajectory, a Monte Carlo size of 0, an unknown space override or an
 unusable output path fail before any simulation. Then batches of `batch` candidates are asked
 from the sampler (CMA-ES, one generation per batch; TPE when the budget is under three
-batches or the ``cmaes`` package is missing), simulated on the Monte Carlo members
-(`objective.Evaluator`) and told their worst-case score (`objective.score`).
+batches), simulated on the Monte Carlo members (`objective.Evaluator`) and told their
+worst-case score (`objective.score`).
 
 The study lives in an Optuna journal file in `study_dir` (`study_folder`: locked for one
 process, repaired after a kill, never a file oft did not create): a killed ``oft tune``
@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, check_seed
-from ..experiments.run_spec import RunSpec, build_run, is_trajectory_file
+from ..experiments.run_spec import BuiltRun, RunSpec, build_run, is_trajectory_file
 from ..trajectory_file import trajectory_file_digests
 from . import study_folder
 from .limits import check_sizes
@@ -159,7 +159,7 @@ class Task:
     """A checked request: the built run, the search space, the Monte Carlo members."""
 
     request: TuneRequest
-    built: object
+    built: BuiltRun
     space: SearchSpace
     context: GainContext
     members: list
@@ -213,9 +213,6 @@ def prepare(request: TuneRequest) -> Task:
                           value=request.error_margin)
     if request.sampler not in ("auto", "cmaes", "tpe"):
         raise ConfigError(f"sampler {request.sampler!r}: valid: auto, cmaes, tpe")
-    if request.sampler == "cmaes" and not cmaes_installed():
-        raise ConfigError("sampler 'cmaes' needs the cmaes package (pip install cmaes, a "
-                          "dependency of oft_control); valid without it: auto (TPE), tpe")
     if request.spec.controller != "adaptive_oft":
         raise ConfigError(f"oft tune tunes adaptive_oft, not {request.spec.controller!r}")
     if not isinstance(request.uncertainty, PlantUncertainty):
@@ -263,21 +260,12 @@ def default_point(space: SearchSpace) -> dict[str, float]:
     return {d.name: float(np.clip(point[d.name], d.low, d.high)) for d in space.dimensions}
 
 
-def cmaes_installed() -> bool:
-    """True when the ``cmaes`` package (Optuna's CMA-ES backend) can be imported."""
-    import importlib.util
-    return importlib.util.find_spec("cmaes") is not None
-
-
 def _sampler(request: TuneRequest, space: SearchSpace):
     import optuna
 
     name = request.sampler
     if name == "auto":
         name = "cmaes" if request.trials >= CMA_MIN_BATCHES * request.batch else "tpe"
-        if name == "cmaes" and not cmaes_installed():
-            log.warning("the 'cmaes' package is not installed: using the TPE sampler")
-            name = "tpe"
     if name == "cmaes":
         return "cmaes", optuna.samplers.CmaEsSampler(
             seed=request.seed, popsize=max(request.batch, 2),
@@ -374,7 +362,7 @@ def _run_held(task: Task, on_batch, progress) -> TuneResult:
                 study.set_user_attr("elapsed_s", spent)
                 best = _best_value(study)
                 for _ in range(k):
-                    bar.step(best)
+                    bar.trial_done(best)
                 if on_batch is not None:
                     on_batch(done, best)
     finally:

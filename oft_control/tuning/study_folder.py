@@ -180,7 +180,10 @@ def storage(folder: Path):
         if stale.is_symlink():                   # Optuna's lock, left by a dead oft tune
             log.warning("%s: removing the journal lock a killed oft tune left", stale)
             stale.unlink()
-        backend = JournalFileBackend(str(folder / JOURNAL_FILE), lock_obj=_HeldLock())
+        # Optuna types lock_obj as its BaseJournalFileLock, an ABC it does not export
+        # (optuna.storages.journal._file); _HeldLock has its two methods
+        backend = JournalFileBackend(str(folder / JOURNAL_FILE),
+                                     lock_obj=_HeldLock())  # type: ignore[arg-type]
     except OSError as exc:
         raise ConfigError(f"study folder {str(folder)!r} cannot be written: "
                           f"{exc.strerror or exc}") from None

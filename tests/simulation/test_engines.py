@@ -107,3 +107,11 @@ def test_unknown_engines_and_bad_entries_are_refused():
     with pytest.raises(ConfigError, match="kind 'magic'"):
         Engine("odd", "", kind="magic")
     assert engines.DEFAULT_ENGINE in ENGINES
+
+
+def test_an_integrated_engine_has_no_plant_factory():
+    """plant_factory of the integrated pinocchio engine (factory None): a ConfigError naming
+    the engine, not an AttributeError on None."""
+    from oft_control.simulation.loop_stepping import plant_factory
+    with pytest.raises(ConfigError, match="engine 'pinocchio' has no factory"):
+        plant_factory(engine_named("pinocchio"))

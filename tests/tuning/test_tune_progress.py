@@ -10,8 +10,8 @@ def test_log_lines_count_resumed_trials_and_show_the_best():
     ETA and the best value; the final line is written on close."""
     stream = io.StringIO()
     bar = TuneProgress(10, done=4, best=9.5, stream=stream, terminal=False, interval_s=3600)
-    bar.step(3.25)
-    bar.step(2.5)
+    bar.trial_done(3.25)
+    bar.trial_done(2.5)
     assert bar.line().startswith("tune: 6/10 trials done") and "ETA" in bar.line()
     assert bar.line().endswith("best 2.5")
     bar.close()

@@ -125,11 +125,18 @@ def test_killed_tune_resumes_to_the_same_total(tmp_path):
     assert not os.path.lexists(tmp_path / "p.study" / "journal.log.lock")
 
 
-def test_cmaes_sampler_without_the_package_is_refused(tmp_path, monkeypatch):
-    """Without cmaes: --sampler cmaes is refused before any run; auto falls back to TPE."""
+def test_auto_sampler_is_cmaes_from_three_batches_on(tmp_path):
+    """cmaes is a dependency (no fallback): with batch 2, ``auto`` is CMA-ES from
+    CMA_MIN_BATCHES · 2 = 6 trials on and TPE at 5; ``cmaes`` and ``tpe`` are kept as given."""
+    import optuna
+
     from oft_control.tuning import study as study_module
-    monkeypatch.setattr(study_module, "cmaes_installed", lambda: False)
-    with pytest.raises(ConfigError, match="sampler 'cmaes' needs the cmaes package"):
-        prepare(_request(tmp_path, sampler="cmaes"))
-    request = _request(tmp_path, trials=30)
-    assert study_module._sampler(request, prepare(request).space)[0] == "tpe"
+    assert study_module.CMA_MIN_BATCHES == 3
+    space = prepare(_request(tmp_path)).space
+    picked = {(sampler, trials): study_module._sampler(_request(tmp_path, sampler=sampler,
+                                                                trials=trials), space)
+              for sampler, trials in [("auto", 6), ("auto", 5), ("cmaes", 4), ("tpe", 30)]}
+    assert {k: v[0] for k, v in picked.items()} == {
+        ("auto", 6): "cmaes", ("auto", 5): "tpe", ("cmaes", 4): "cmaes", ("tpe", 30): "tpe"}
+    assert isinstance(picked["auto", 6][1], optuna.samplers.CmaEsSampler)
+    assert isinstance(picked["auto", 5][1], optuna.samplers.TPESampler)
