@@ -63,7 +63,7 @@ def check_owner(folder: Path, spec: ExperimentSpec, force: bool = False) -> None
                               f"choose a new output folder")
         return
     recorded, mine = recorded_identity(folder), identity(spec)
-    if recorded == mine or force:
+    if recorded is None or recorded == mine or force:     # None: the record went meanwhile
         return
     differ = "; ".join(f"{k} {recorded.get(k)!r} there, {mine[k]!r} here"
                        for k in mine if recorded.get(k) != mine[k])

@@ -43,6 +43,8 @@ import multiprocessing
 import os
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -149,6 +151,7 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
             except _RUN_ERRORS as exc:
                 yield run, exc
         return
+    submit: Callable[..., Any]          # a concurrent or a Dask future
     if scheduler is not None:
         from .dask_client import completed as dask_completed, connect
         client = connect(scheduler)      # deadlines: connection, handshake, first worker
