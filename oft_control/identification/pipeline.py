@@ -4,12 +4,20 @@ consistent fit on the first part of the log → torque prediction errors on the 
 Held-out validation: the log is split in time at t_0 + (1 − holdout)·T; both fits see only
 the samples before the split (the filter runs over the whole log once, so a few samples
 around the split share their filter window). The prediction error is reported per joint as
-the RMS of τ_measured − Y θ over the held-out samples, for the catalogue URDF (θ of the URDF,
-no friction), the catalogue URDF + a friction preset (when one is named), the least-squares
-fit and the consistent fit; against the measured τ (noise included) and against τ through
-the same filter as the regressor. When the plant's θ is known (a simulated log), the error in
-the norm the held-out torque sees is reported too: RMS(Y (θ̂ − θ)) / RMS(Y θ) per joint, Y the
-held-out filtered regressor.
+an RMS over the held-out samples, for the catalogue URDF (θ of the URDF, no friction), the
+catalogue URDF + a friction preset (when one is named), the least-squares fit, the consistent
+fit and, when the plant's θ is known (a simulated log), the true θ — the floor that the
+signal processing leaves — in two norms:
+
+* against the measured τ (noise included), predicted as L Y_rb θ_rb + Y_f θ_f: the rigid-body
+  (and armature) columns through the parallel filter L (they carry q̈, whose noise above L's
+  band is larger than the torque it would explain), the friction columns on the signal
+  filter's q̇ without L (q̇ is well resolved there, and Coulomb friction's sharp reversals
+  are real torque content above L's band that these columns model);
+* against τ through L, predicted as L Y θ (the equation the fits solve).
+
+With the true θ the error in the norm the held-out torque sees is reported too:
+RMS(L Y (θ̂ − θ)) / RMS(L Y θ) per joint.
 """
 
 from __future__ import annotations
@@ -77,7 +85,9 @@ class IdentifyOptions:
 
 @dataclass
 class Identification:
-    """What `identify` found; `report.format_report` prints it."""
+    """What `identify` found; `report.format_report` prints it. `predictions` (N·m) are of the
+    measured held-out τ, `predictions_filtered` of τ through L (module docstring), by row name;
+    `rms` and `rms_filtered` their RMS errors per joint."""
 
     robot: Robot
     model: IdentificationModel
@@ -94,6 +104,7 @@ class Identification:
     timings: dict[str, float] = field(default_factory=dict)
     true_theta: np.ndarray | None = None
     truth_error: dict[str, np.ndarray] | None = None
+    predictions_filtered: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def poorly_excited(self) -> list[str]:
@@ -183,7 +194,10 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
                           f"of working memory, more than {MAX_WORKING_BYTES / 1e9:.3g} GB: "
                           f"identify a shorter part of the log, or decimate it",
                           value=filtered.t.size)
-    y = filtered.parallel(model.matrix(filtered.q, filtered.dq, filtered.ddq))   # (T, n, p)
+    columns = model.matrix(filtered.q, filtered.dq, filtered.ddq)                # (T, n, p)
+    y = filtered.parallel(columns)
+    friction_columns = filtered.kept(columns[..., model.num_base:])   # q̇ only: not through L
+    del columns
     timings["regressor"] = time.perf_counter() - mark
     tau, tau_raw = filtered.kept(filtered.tau), filtered.kept(filtered.tau_raw)
     p = model.num_parameters
@@ -198,26 +212,38 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     fit = consistent_fit(model, stacked, prior, ols.theta, options.regularisation)
     timings["consistent_fit"] = time.perf_counter() - mark
     catalogue = model.theta(robot)
-    held = y[split:]
-    predictions = {"catalogue URDF": held @ catalogue}
+    held, b = y[split:], model.num_base
+    rigid, friction_held = held[..., :b], friction_columns[split:]
+    thetas = {"catalogue URDF": catalogue, "least squares": ols.theta,
+              "consistent fit": fit.theta}
+    if true_theta is not None:
+        thetas["true θ"] = np.asarray(true_theta, float)
+    predictions_filtered = {k: held @ v for k, v in thetas.items()}
+    predictions = {k: rigid @ v[:b] + friction_held @ v[b:] for k, v in thetas.items()}
     if preset is not None:
-        predictions[f"catalogue URDF + {options.compare_friction}"] = (
-            predictions["catalogue URDF"] + filtered.parallel(preset.torque(filtered.dq))[split:])
-    predictions["least squares"] = held @ ols.theta
-    predictions["consistent fit"] = held @ fit.theta
+        name = f"catalogue URDF + {options.compare_friction}"
+        extra = filtered.kept(preset.torque(filtered.dq))[split:]
+        predictions_filtered[name] = (predictions_filtered["catalogue URDF"]
+                                      + filtered.parallel(preset.torque(filtered.dq))[split:])
+        predictions[name] = predictions["catalogue URDF"] + extra
+    order = ["catalogue URDF", f"catalogue URDF + {options.compare_friction}",
+             "least squares", "consistent fit", "true θ"]
+    predictions = {k: predictions[k] for k in order if k in predictions}
+    predictions_filtered = {k: predictions_filtered[k] for k in predictions}
     truth_error = None
     if true_theta is not None:
-        true_tau = held @ np.asarray(true_theta, float)
+        true_tau = predictions_filtered["true θ"]
         truth_error = {k: _rms(v - true_tau) / _rms(true_tau).clip(1e-12)
-                       for k, v in predictions.items()}
+                       for k, v in predictions_filtered.items() if k != "true θ"}
     rms = {k: _rms(tau_raw[split:] - v) for k, v in predictions.items()}
-    rms_f = {k: _rms(tau[split:] - v) for k, v in predictions.items()}
+    rms_f = {k: _rms(tau[split:] - v) for k, v in predictions_filtered.items()}
     summary = {"source": log_.source, "samples": log_.num_samples,
                "duration_s": log_.duration, "sample_rate_hz": log_.sample_rate(),
                "velocities_logged": log_.dq is not None,
                "ignored_columns": list(log_.ignored_columns)}
     return Identification(robot, model, options, filtered, split, ols, fit, catalogue, rms,
-                          rms_f, predictions, summary, timings, true_theta, truth_error)
+                          rms_f, predictions, summary, timings, true_theta, truth_error,
+                          predictions_filtered)
 
 
 def _rms(error: np.ndarray) -> np.ndarray:

@@ -36,7 +36,8 @@ def format_report(found: Identification) -> str:
         f"{fit.min_pseudo_inertia_eigenvalue:.3g} kg·m², {fit.iterations} evaluations "
         f"({fit.message})",
         "",
-        "held-out RMS torque error per joint, N·m (vs measured τ | vs τ filtered like q)",
+        "held-out RMS torque error per joint, N·m (vs measured τ, predicted as L Y_rb θ + Y_f θ "
+        "| vs τ through L, predicted as L Y θ; L the parallel filter, Y_f the friction columns)",
     ]
     width = max(len(k) for k in found.rms)
     for name, rms in found.rms.items():

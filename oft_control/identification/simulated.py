@@ -3,7 +3,10 @@ arm's loop would record (encoder quantisation, position noise, torque noise).
 
 `simulate_on` builds the run of a `RunSpec` (robot, plant, sensor, controller) as `oft run`
 does but on a trajectory object of the caller's (e.g. a `FourierTrajectory` of `oft excite`),
-with the gains sized on that trajectory. `log_from_result` turns the SimResult into a
+with the gains sized on that trajectory, optionally with a previous identification's model as
+the controller's feedforward (the second pass of an identification: a closed loop whose
+feedback has little left to correct, so the logged torque carries little that q cannot
+resolve). `log_from_result` turns the SimResult into a
 `TorqueLog`: q = quantise(q_true + noise) — the round-to-nearest count of an encoder with
 `encoder_counts` per revolution — and τ = τ_sensor + N(0, τ_noise²), at every
 `decimation`-th simulation step. The simulator holds τ_k over [t_k, t_k+1) (zero-order
@@ -25,11 +28,30 @@ from ..results.sim_result import SimResult
 from .log import TorqueLog
 
 
-def simulate_on(spec: RunSpec, trajectory) -> SimResult:
-    """Simulate `spec` with its desired trajectory replaced by `trajectory`."""
+FEEDFORWARD_COLUMNS = "viscous+coulomb+rotor_inertia"
+"""The controller's friction-aware columns when it is given an identified feedforward."""
+
+
+def simulate_on(spec: RunSpec, trajectory, sizing=None, identified=None) -> SimResult:
+    """Simulate `spec` with its desired trajectory replaced by `trajectory`.
+
+    Args:
+        spec: robot, plant, sensor, controller (with `spec.adapt_friction` the law has those
+            friction columns, as in `oft run`).
+        trajectory: the desired trajectory (e.g. an `oft excite` `FourierTrajectory`).
+        sizing: how the gains are sized on that trajectory (`GainSizing`; None: the default).
+        identified: an `Identification` whose consistent fit becomes the controller's model
+            θ (its links' base parameters, viscous and Coulomb friction and rotor inertias on
+            the columns `FEEDFORWARD_COLUMNS`), replacing spec.theta0_scale · θ: an
+            excitation run re-made with a previous identification's feedforward.
+    """
     from ..controllers import ControllerSetup, build_controller, check_feasibility
     from ..controllers.sizing import GainSizing, margin_sized_gains
+    from ..experiments.run_spec import friction_setup
 
+    if identified is not None:
+        spec = replace(spec, adapt_friction=FEEDFORWARD_COLUMNS,
+                       coulomb_smoothing=identified.model.coulomb_smoothing)
     built = build_run(spec)
     robot = built.robot
     if trajectory.num_joints != robot.nv:
@@ -38,9 +60,18 @@ def simulate_on(spec: RunSpec, trajectory) -> SimResult:
     peak = check_feasibility(robot, trajectory, spec.duration)
     theta = built.regressor.true_parameters(robot)
     inertia = np.diag(robot.mass_matrix(trajectory.offset))
-    gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing())
+    gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta,
+                               sizing or GainSizing())
     setup = ControllerSetup(built.regressor, trajectory, gains, spec.theta0_scale * theta,
                             built.setup.sample_period)
+    if spec.adapt_friction:
+        setup = friction_setup(setup, spec, robot, peak)
+    if identified is not None:
+        armature = identified.identified_armature()
+        model = setup.regressor.true_parameters(
+            identified.identified_robot(), identified.identified_friction(),
+            np.zeros(robot.nv) if armature is None else armature)
+        setup = replace(setup, theta_model=model)
     controller = build_controller(spec.controller, setup, spec.gains)
     run = replace(built, spec=replace(spec, trajectory=trajectory.name), trajectory=trajectory,
                   controller=controller, setup=setup, peak_required_torque=peak)
