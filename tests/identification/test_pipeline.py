@@ -47,6 +47,19 @@ def test_held_out_torque_error(found):
     assert np.all(found.truth_error["catalogue URDF"] > 0.03)
 
 
+def test_the_measured_torque_is_predicted_to_the_noise(found):
+    """The log's τ is the model + 0.05 N·m of white noise, with Coulomb reversals of 2 f_c =
+    6 and 2 N·m (ε = 0.01 rad/s) whose content lies far above L's 5 Hz: the true θ and both
+    fits predict the measured held-out τ to within 5 % of the noise (friction columns on q̇,
+    not through L), while the band-limited L Y θ misses the reversals (> 2 × the noise)."""
+    _, measured, _ = found.held_out()
+    for name in ("true θ", "least squares", "consistent fit"):
+        assert np.all(np.abs(found.rms[name] / 0.05 - 1) < 0.05), (name, found.rms[name])
+        band = np.sqrt(np.mean((measured - found.predictions_filtered[name]) ** 2, axis=0))
+        assert np.all(band > 2 * 0.05), (name, band)
+    assert "true θ" not in found.truth_error
+
+
 def test_report_names_the_poorly_excited_parameters(found):
     """The centre-of-mass offsets across the links (truly 0) have σ/|θ| ≫ 10 %."""
     assert set(found.poorly_excited) == {"joint1.mcz", "joint2.mcz"}
