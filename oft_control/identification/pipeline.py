@@ -153,9 +153,13 @@ def identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions = IdentifyO
         options: filter, split, model and fit settings.
         true_theta: θ of the plant when known (simulated logs), kept for the report.
     """
+    import scipy.linalg  # noqa: F401  (scipy's own BLAS, loaded before the limit below)
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(1):      # small dense algebra: BLAS threads only contend
+    # Small dense algebra: BLAS threads only contend (on a loaded machine the consistent fit
+    # took 4-8 × longer with 2 threads). threadpoolctl limits the libraries loaded when it is
+    # entered, so scipy's BLAS (a second OpenBLAS beside numpy's) is loaded first.
+    with threadpool_limits(1):
         return _identify(log_, robot, options, true_theta)
 
 

@@ -99,3 +99,46 @@ def test_a_friction_preset_for_another_arm_is_refused(two_link):
     log = synthetic_log(two_link, two_link_trajectory(), duration=2.0, rate=500.0)
     with pytest.raises(ConfigError, match="panda_sigmoid' has 7 joints"):
         identify(log, two_link, IdentifyOptions(compare_friction="panda_sigmoid"))
+
+
+def test_every_blas_is_single_threaded_during_the_fit():
+    """In a fresh process where scipy is not yet loaded (numpy's OpenBLAS is; a second run,
+    when the first filled the robot cache, which loads scipy), every BLAS library loaded when
+    the consistent fit starts — scipy's own OpenBLAS too — runs 1 thread: threadpoolctl
+    limits only what is loaded when it is entered (2 threads made the Panda fit 4-8 × slower
+    on a loaded 2-core machine)."""
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np, threadpoolctl
+from oft_control.identification import pipeline
+from oft_control.identification.log import TorqueLog
+from oft_control.model.catalog import load_robot
+robot = load_robot("two_link", effort_limit=(400.0, 80.0))
+t = np.arange(600) / 200.0
+q = np.column_stack([0.6 + 0.4 * np.sin(1.3 * t), 0.3 + 0.3 * np.sin(2.1 * t + 0.5)])
+v = np.gradient(q, t, axis=0)
+a = np.gradient(v, t, axis=0)
+tau = np.array([robot.inverse_dynamics(*x) for x in zip(q, v, a)])
+import sys
+before = "scipy.linalg" in sys.modules
+seen, real = [], pipeline.consistent_fit
+def spy(*args, **kwargs):
+    seen.extend(i["num_threads"] for i in threadpoolctl.threadpool_info()
+                if i["user_api"] == "blas")
+    return real(*args, **kwargs)
+pipeline.consistent_fit = spy
+pipeline.identify(TorqueLog(t, q, tau, tuple(robot.joint_names)), robot)
+print(before, seen)
+"""
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr[-2000:]
+        before, threads = out.stdout.strip().splitlines()[-1].split(" ", 1)
+        if before == "False":
+            break
+    assert before == "False", "scipy was loaded before identify: the check would be vacuous"
+    threads = eval(threads)
+    assert threads and all(n == 1 for n in threads), threads
