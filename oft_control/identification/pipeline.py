@@ -157,7 +157,7 @@ def identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions = IdentifyO
     from threadpoolctl import threadpool_limits
 
     # Small dense algebra: BLAS threads only contend (on a loaded machine the consistent fit
-    # took 4-8 × longer with 2 threads). threadpoolctl limits the libraries loaded when it is
+    # took 3-4 × longer with 2 threads). threadpoolctl limits the libraries loaded when it is
     # entered, so scipy's BLAS (a second OpenBLAS beside numpy's) is loaded first.
     with threadpool_limits(1):
         return _identify(log_, robot, options, true_theta)
@@ -226,10 +226,10 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
     predictions = {k: rigid @ v[:b] + friction_held @ v[b:] for k, v in thetas.items()}
     if preset is not None:
         name = f"catalogue URDF + {options.compare_friction}"
-        extra = filtered.kept(preset.torque(filtered.dq))[split:]
+        preset_torque = preset.torque(filtered.dq)
         predictions_filtered[name] = (predictions_filtered["catalogue URDF"]
-                                      + filtered.parallel(preset.torque(filtered.dq))[split:])
-        predictions[name] = predictions["catalogue URDF"] + extra
+                                      + filtered.parallel(preset_torque)[split:])
+        predictions[name] = predictions["catalogue URDF"] + filtered.kept(preset_torque)[split:]
     order = ["catalogue URDF", f"catalogue URDF + {options.compare_friction}",
              "least squares", "consistent fit", "true θ"]
     predictions = {k: predictions[k] for k in order if k in predictions}

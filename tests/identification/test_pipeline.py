@@ -105,7 +105,7 @@ def test_every_blas_is_single_threaded_during_the_fit():
     """In a fresh process where scipy is not yet loaded (numpy's OpenBLAS is; a second run,
     when the first filled the robot cache, which loads scipy), every BLAS library loaded when
     the consistent fit starts — scipy's own OpenBLAS too — runs 1 thread: threadpoolctl
-    limits only what is loaded when it is entered (2 threads made the Panda fit 4-8 × slower
+    limits only what is loaded when it is entered (2 threads made the Panda fit 3-4 × slower
     on a loaded 2-core machine)."""
     import subprocess
     import sys
