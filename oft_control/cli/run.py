@@ -109,6 +109,19 @@ def add_parser(sub) -> None:
 
 def cmd_run(args) -> int:
     """Run ``oft run``."""
+    if args.no_plots:
+        return _run(args, None)
+    from ..viz.figure_workers import FigureWorkers
+
+    # forked before anything heavy is imported: the workers import matplotlib and load its
+    # fonts while this process builds and simulates the run, then draw the figures side by side
+    with FigureWorkers() as workers:
+        return _run(args, workers)
+
+
+def _run(args, workers) -> int:
+    """``oft run`` with `workers` (`viz.figure_workers.FigureWorkers`) to draw the figures
+    (None: --no-plots)."""
     from ..experiments.run_spec import (RunSpec, build_run, fresh_result_dir,
                                         is_trajectory_file, simulate_built)
     from ..results.storage import (check_output_folder, claim_result_folder, folder_state,
@@ -157,11 +170,10 @@ def cmd_run(args) -> int:
     times["build"] += max(time.perf_counter() - mark - times["simulation"], 0.0)
     log.info("simulation: %.2f s for %g s simulated", times["simulation"], spec.duration)
     figures: Callable[..., None] | None = None
-    if not args.no_plots:
+    if workers is not None:
         def draw(r, folder) -> None:
             t0 = time.perf_counter()
-            from ..viz.plots import save_figures
-            save_figures(r, folder)
+            workers.save(r, folder)
             times["figures"] = time.perf_counter() - t0
         figures = draw
     if args.out is None:   # fresh_result_dir only saw the name free: create it exclusively

@@ -1,0 +1,147 @@
+"""The run figures drawn in forked workers are byte for byte those drawn in turn in one process
+(`plots.save_figures`), and one drawn without savefig's layout pass is byte for byte matplotlib's
+own `savefig`; a figure a worker fails is drawn by the parent; no worker outlives its use."""
+
+import io
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from oft_control.viz import figure_workers, plots
+from oft_control.viz.figure_workers import FIGURE_WEIGHTS, FigureWorkers, share_out
+
+from viz.test_plots import _close, synthetic
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
+                                reason="the workers are forked (Linux)")
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+@pytest.fixture(scope="module")
+def drawn_in_turn(tmp_path_factory):
+    """A 3-joint, 36-parameter run (normalised parameter errors) and the bytes of its four
+    figures drawn in turn by `save_figures`."""
+    r = synthetic(n=3, p=36, duration=2.0)
+    folder = tmp_path_factory.mktemp("in_turn")
+    return r, {q.name: q.read_bytes() for q in plots.save_figures(r, folder)}
+
+
+def test_workers_write_the_bytes_of_drawing_in_turn(tmp_path, drawn_in_turn):
+    """All four PNG files from 2 workers equal those of `save_figures`, and both workers are
+    reaped afterwards."""
+    r, reference = drawn_in_turn
+    with FigureWorkers(2) as workers:
+        assert workers.count == 2
+        pids = [w.pid for w in workers._workers]
+        paths = workers.save(r, tmp_path)
+    assert [q.name for q in paths] == list(plots.FIGURE_NAMES)
+    for q in paths:
+        assert q.read_bytes() == reference[q.name], q.name
+    assert all(_gone(pid) for pid in pids)
+
+
+@pytest.mark.parametrize("p, names", [(5, plots.FIGURE_NAMES), (36, ["parameters.png"]),
+                                      (0, ["parameters.png"])])
+def test_one_layout_pass_gives_the_bytes_of_savefig(tmp_path, p, names):
+    """`save_figure` (layout run once, then one draw) writes exactly what ``fig.savefig(...,
+    dpi=120)`` writes for the same figure: the four figures of a 5-parameter run, and the
+    parameter figure's two other layouts (36 parameters; none)."""
+    r = synthetic(n=3, p=p, duration=2.0)
+    draws = dict(zip(plots.FIGURE_NAMES, (plots.plot_tracking, plots.plot_tracking_error,
+                                          plots.plot_parameters, plots.plot_torques)))
+    for name in names:
+        fig = draws[name](r)
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=120)
+        _close(fig)
+        assert plots.save_figure(r, tmp_path, name).read_bytes() == buf.getvalue(), name
+
+
+def test_a_figure_a_worker_fails_is_drawn_by_the_parent(tmp_path, monkeypatch, drawn_in_turn):
+    """A worker that raises on torques.png (and so exits before its other figures) leaves them
+    to the parent: all four files are still those of drawing in turn."""
+    r, reference = drawn_in_turn
+    parent, real = os.getpid(), plots.save_figure
+
+    def failing_in_workers(result, folder, name):
+        if os.getpid() != parent and name == "torques.png":
+            raise RuntimeError("worker failure")
+        return real(result, folder, name)
+
+    monkeypatch.setattr(plots, "save_figure", failing_in_workers)
+    with FigureWorkers(2) as workers:
+        paths = workers.save(r, tmp_path)
+    for q in paths:
+        assert q.read_bytes() == reference[q.name], q.name
+
+
+def test_unused_workers_are_stopped_and_reaped():
+    """Workers never handed a result (the run failed before saving) are gone after close."""
+    workers = FigureWorkers(2)
+    pids = [w.pid for w in workers._workers]
+    assert len(pids) == 2
+    workers.close()
+    assert workers.count == 0
+    assert all(_gone(pid) for pid in pids)
+    for pid in pids:
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, 0)
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3, 4, 6])
+def test_share_out_draws_every_figure_once_and_balances_the_work(workers):
+    """Every figure lands in exactly one group, groups keep the figures' order, and no group
+    weighs more than an even share plus the heaviest figure (greedy bound)."""
+    names = list(plots.FIGURE_NAMES)
+    groups = share_out(names, workers)
+    assert sorted(n for g in groups for n in g) == sorted(names)
+    assert len(groups) == min(workers, len(names))
+    for g in groups:
+        assert g == sorted(g, key=names.index)
+    total = sum(FIGURE_WEIGHTS[n] for n in names)
+    heaviest = max(FIGURE_WEIGHTS.values())
+    assert max(sum(FIGURE_WEIGHTS[n] for n in g) for g in groups) <= total / len(groups) + heaviest
+
+
+def test_no_workers_on_a_saturated_machine(monkeypatch):
+    """At a 1-minute load average of 2 on 2 cores the default is to draw in this process; at
+    0.5 it is one worker per core."""
+    monkeypatch.setattr(figure_workers, "usable_cores", lambda: 2)
+    monkeypatch.setattr(figure_workers.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(figure_workers.sys, "platform", "linux")
+    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (2.0, 2.0, 2.0))
+    assert figure_workers.default_workers() == 0
+    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (0.5, 0.5, 0.5))
+    assert figure_workers.default_workers() == 2
+
+
+def test_oft_run_with_workers_writes_the_figures_of_its_result(tmp_path, monkeypatch, capsys):
+    """`oft run` with two figure workers forced: its four PNG files are those `save_figures`
+    draws from the saved result, and the manifest lists their digests."""
+    import hashlib
+    import json
+
+    from oft_control.cli import main
+    from oft_control.results.storage import load_result
+
+    monkeypatch.setattr(figure_workers, "default_workers", lambda: 2)
+    out = tmp_path / "run"
+    assert main(["run", "--duration", "0.2", f"--out={out}"]) == 0
+    capsys.readouterr()
+    (tmp_path / "again").mkdir()
+    again = plots.save_figures(load_result(out), tmp_path / "again")
+    manifest = json.loads((out / "manifest.json").read_text())["files"]
+    for path in again:
+        data = (out / path.name).read_bytes()
+        assert data == path.read_bytes(), path.name
+        assert manifest[path.name]["sha256"] == hashlib.sha256(data).hexdigest()
+    assert np.isfinite(json.loads((out / "summary.json").read_text())["final_error_rad"])
