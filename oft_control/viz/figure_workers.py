@@ -7,8 +7,9 @@ mathtext parser) while the parent builds and simulates the run, then draws its s
 figures when the parent hands it the result. The PNG files are byte-for-byte those of
 `viz.plots.save_figures` (the same code draws them, in a fresh process).
 
-Only where ``os.fork`` is safe and useful: Linux, two or more usable cores, no other Python
-thread running. A figure a worker did not report as written (it failed, or was killed) is
+Only where ``os.fork`` is safe and useful: Linux, two or more usable cores, a 1-minute load
+average below their number, no other Python thread running (``OFT_FIGURE_WORKERS=N`` sets the
+number of workers, 0 none). A figure a worker did not report as written (it failed, or was killed) is
 drawn again in the parent, so an error surfaces there as it would without workers.
 
 Nothing heavy is imported at module level: the fork must happen before numpy is loaded.
@@ -23,6 +24,8 @@ import sys
 import threading
 from pathlib import Path
 
+from ..errors import ConfigError
+
 log = logging.getLogger(__name__)
 
 FIGURE_NAMES = ("tracking.png", "tracking_error.png", "parameters.png", "torques.png")
@@ -30,6 +33,8 @@ FIGURE_NAMES = ("tracking.png", "tracking_error.png", "parameters.png", "torques
 the parent process reads it without importing matplotlib)."""
 MAX_WORKERS = 4
 """One worker per figure at most."""
+WORKERS_ENV = "OFT_FIGURE_WORKERS"
+"""Environment variable that sets the number of workers (`default_workers`)."""
 FIGURE_WEIGHTS = {"parameters.png": 2.2, "tracking_error.png": 1.8, "tracking.png": 1.0,
                   "torques.png": 1.0}
 """Relative CPU cost of each figure (measured on the two-link arm), to share them out."""
@@ -47,9 +52,25 @@ def default_workers() -> int:
     """How many workers `FigureWorkers` forks here: one per usable core up to `MAX_WORKERS`;
     0 (draw in the parent) on one core, off Linux, with other threads running, or when the
     1-minute load average is not below the number of cores (the workers would only take CPU
-    from the run: they repeat the imports, ≈ 0.6 s CPU each)."""
+    from the run: they repeat the imports, ≈ 0.6 s CPU each). ``OFT_FIGURE_WORKERS=N`` in the
+    environment sets the number on Linux (0: always draw in the parent)."""
+    if not sys.platform.startswith("linux") or threading.active_count() > 1:
+        return 0
+    forced = os.environ.get(WORKERS_ENV, "").strip()
+    if forced:
+        try:
+            count = int(forced)
+        except ValueError:
+            raise ConfigError(f"{WORKERS_ENV}={forced!r} is not a whole number; give 0 (draw "
+                              f"the figures in the oft process) up to {MAX_WORKERS}, or unset "
+                              f"it", value=forced) from None
+        if not 0 <= count <= MAX_WORKERS:
+            raise ConfigError(f"{WORKERS_ENV}={count} is out of range; give 0 (draw the "
+                              f"figures in the oft process) up to {MAX_WORKERS}, or unset it",
+                              value=forced)
+        return count
     cores = usable_cores()
-    if not sys.platform.startswith("linux") or cores < 2 or threading.active_count() > 1:
+    if cores < 2:
         return 0
     try:
         load = os.getloadavg()[0]

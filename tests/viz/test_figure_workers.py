@@ -115,6 +115,7 @@ def test_share_out_draws_every_figure_once_and_balances_the_work(workers):
 def test_no_workers_on_a_saturated_machine(monkeypatch):
     """At a 1-minute load average of 2 on 2 cores the default is to draw in this process; at
     0.5 it is one worker per core."""
+    monkeypatch.delenv("OFT_FIGURE_WORKERS", raising=False)
     monkeypatch.setattr(figure_workers, "usable_cores", lambda: 2)
     monkeypatch.setattr(figure_workers.threading, "active_count", lambda: 1)
     monkeypatch.setattr(figure_workers.sys, "platform", "linux")
@@ -122,6 +123,28 @@ def test_no_workers_on_a_saturated_machine(monkeypatch):
     assert figure_workers.default_workers() == 0
     monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (0.5, 0.5, 0.5))
     assert figure_workers.default_workers() == 2
+
+
+@pytest.mark.parametrize("value, count", [("0", 0), ("3", 3), (" 1 ", 1)])
+def test_the_environment_sets_the_number_of_workers(monkeypatch, value, count):
+    """OFT_FIGURE_WORKERS overrides the load rule (here at a load of 9 on 2 cores)."""
+    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (9.0, 9.0, 9.0))
+    monkeypatch.setenv("OFT_FIGURE_WORKERS", value)
+    assert figure_workers.default_workers() == count
+
+
+@pytest.mark.parametrize("value, message", [
+    ("two", "OFT_FIGURE_WORKERS='two' is not a whole number; give 0"),
+    ("9", "OFT_FIGURE_WORKERS=9 is out of range; give 0 (draw the figures in the oft process) "
+          "up to 4"),
+])
+def test_a_bad_worker_count_is_a_clear_error(monkeypatch, capsys, value, message):
+    """`oft run` refuses a bad OFT_FIGURE_WORKERS before building anything, naming it."""
+    from oft_control.cli import main
+
+    monkeypatch.setenv("OFT_FIGURE_WORKERS", value)
+    assert main(["run", "--duration", "0.01", "--out", "/nonexistent/never"]) != 0
+    assert message in capsys.readouterr().err
 
 
 def test_oft_run_with_workers_writes_the_figures_of_its_result(tmp_path, monkeypatch, capsys):
@@ -133,7 +156,7 @@ def test_oft_run_with_workers_writes_the_figures_of_its_result(tmp_path, monkeyp
     from oft_control.cli import main
     from oft_control.results.storage import load_result
 
-    monkeypatch.setattr(figure_workers, "default_workers", lambda: 2)
+    monkeypatch.setenv("OFT_FIGURE_WORKERS", "2")
     out = tmp_path / "run"
     assert main(["run", "--duration", "0.2", f"--out={out}"]) == 0
     capsys.readouterr()
