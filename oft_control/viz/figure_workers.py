@@ -2,10 +2,10 @@
 
 Importing matplotlib (≈ 0.4 s CPU) and drawing the four figures (≈ 1.5 s CPU for the two-link
 arm, almost all matplotlib's layout and text) is most of what ``oft run`` costs. `FigureWorkers`
-forks the workers when the command starts: each imports `viz.plots` (and loads its fonts and
-mathtext parser) while the parent builds and simulates the run, then draws its share of the
-figures when the parent hands it the result. The PNG files are byte-for-byte those of
-`viz.plots.save_figures` (the same code draws them, in a fresh process).
+forks one worker when the command starts: it imports `viz.plots` (and loads its fonts and
+mathtext parser) while the parent builds and simulates the run; handed the result, it forks
+the other workers from itself and they draw their shares side by side. The PNG files are
+byte-for-byte those of `viz.plots.save_figures` (the same code draws them).
 
 Only where ``os.fork`` is safe and useful: Linux, two or more usable cores, a 1-minute load
 average below their number, no other Python thread running (``OFT_FIGURE_WORKERS=N`` sets the
@@ -91,30 +91,31 @@ def share_out(names: list[str], workers: int) -> list[list[str]]:
     return [sorted(g, key=names.index) for g in groups if g]
 
 
-class _Worker:
-    """A forked child: the parent writes one job to `jobs`, reads finished names from `done`."""
-
-    def __init__(self, pid: int, jobs: int, done: int) -> None:
-        self.pid, self.jobs, self.done = pid, jobs, done
-
-
 class FigureWorkers:
     """Forked processes that draw a run's figures (a context manager; see the module).
 
     ``with FigureWorkers() as workers: … workers.save(result, folder)`` writes the figures of
-    `FIGURE_NAMES` into `folder`; leaving the block stops workers never used."""
+    `FIGURE_NAMES` into `folder`; leaving the block stops a worker never used.
+
+    One process (the leader) is forked at once; it imports the figures' code and waits. Given
+    the result it forks the other workers from itself (they share its imports, fonts and the
+    result, copy-on-write), draws its own share, collects theirs and reports every figure
+    written, so the imports are paid once and the result is sent once."""
 
     def __init__(self, workers: int | None = None) -> None:
-        self._workers: list[_Worker] = []
-        count = default_workers() if workers is None else workers
-        for _ in range(count if count >= 2 else 0):
+        self.count = default_workers() if workers is None else workers
+        """Processes that draw (0: `save` draws in this process)."""
+        self._pid, self._jobs, self._done = 0, -1, -1
+        if self.count >= 2:
             try:
-                self._workers.append(self._fork())
+                self._fork_leader()
             except OSError as exc:      # no more processes: draw in the parent
-                log.info("figure worker not started: %s", exc)
-                break
+                log.info("figure workers not started: %s", exc)
+                self.count = 0
+        else:
+            self.count = 0
 
-    def _fork(self) -> _Worker:
+    def _fork_leader(self) -> None:
         jobs_r, jobs_w = os.pipe()
         done_r, done_w = os.pipe()
         sys.stdout.flush()
@@ -125,17 +126,14 @@ class FigureWorkers:
             try:
                 os.close(jobs_w)
                 os.close(done_r)
-                for w in self._workers:      # the other workers' pipes: their EOF is theirs
-                    os.close(w.jobs)
-                    os.close(w.done)
-                status = _serve(jobs_r, done_w)
+                status = _lead(jobs_r, done_w)
             except BaseException:   # noqa: B036 (a child must reach os._exit, whatever happens)
                 status = 1
             finally:
                 os._exit(status)
         os.close(jobs_r)
         os.close(done_w)
-        return _Worker(pid, jobs_w, done_r)
+        self._pid, self._jobs, self._done = pid, jobs_w, done_r
 
     def __enter__(self) -> FigureWorkers:
         return self
@@ -143,20 +141,15 @@ class FigureWorkers:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    @property
-    def count(self) -> int:
-        """Workers running (0: `save` draws in this process)."""
-        return len(self._workers)
-
     def save(self, result, folder: Path) -> list[Path]:
         """Write the figures of `result` into `folder` (as `viz.plots.save_figures`): in the
-        workers, then in this process whatever a worker did not write. Returns the paths in
+        workers, then in this process whatever they did not write. Returns the paths in
         `FIGURE_NAMES` order."""
         folder = Path(folder)
         names = list(FIGURE_NAMES)
         written: set[str] = set()
         try:
-            if self._workers:
+            if self._pid:
                 written = self._run(result, folder, names)
         finally:
             self.close()
@@ -169,56 +162,49 @@ class FigureWorkers:
         return [folder / name for name in names]
 
     def _run(self, result, folder: Path, names: list[str]) -> set[str]:
-        """Hand each worker its figures, then collect the names each reports written."""
-        groups = share_out(names, len(self._workers))
+        """Hand the leader the result and the shares, then collect the names written."""
+        groups = share_out(names, self.count)
         try:
-            payload = [pickle.dumps((result, str(folder), g), protocol=pickle.HIGHEST_PROTOCOL)
-                       for g in groups]
+            data = pickle.dumps((result, str(folder), groups), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception as exc:                # noqa: BLE001 (then the parent draws them)
             log.info("figure workers unused: the result does not pickle (%s)", exc)
             return set()
-        busy = []
-        for w, data in zip(self._workers, payload):
-            try:
-                with os.fdopen(os.dup(w.jobs), "wb") as f:
-                    f.write(data)
-                busy.append(w)
-            except OSError as exc:              # a worker that died: the parent draws its share
-                log.info("figure worker %d gone: %s", w.pid, exc)
-            finally:
-                os.close(w.jobs)
-                w.jobs = -1
-        written: set[str] = set()
-        for w in busy:
-            with os.fdopen(os.dup(w.done), "rb") as f:
-                written.update(line.decode().strip() for line in f)
+        jobs, self._jobs = self._jobs, -1
+        try:
+            with os.fdopen(jobs, "wb") as f:
+                f.write(data)
+        except OSError as exc:                  # the leader died: the parent draws them all
+            log.info("figure worker %d gone: %s", self._pid, exc)
+            return set()
+        done, self._done = self._done, -1
+        with os.fdopen(done, "rb") as f:
+            written = {line.decode().strip() for line in f}
         return written & set(names)
 
     def close(self) -> None:
-        """Stop and reap the workers: one never given a job is killed (it only imported and
-        waited), one that drew has closed its pipe and exits."""
-        workers, self._workers = self._workers, []
-        for w in workers:
-            if w.jobs >= 0:             # never given a job: no need to wait for its imports
-                try:
-                    os.kill(w.pid, 9)
-                except ProcessLookupError:
-                    pass
-            for fd in (w.jobs, w.done):
-                if fd >= 0:
-                    try:
-                        os.close(fd)
-                    except OSError:
-                        pass
-        for w in workers:
+        """Stop and reap the leader: one never given a result is killed (it only imported
+        and waited: no other worker exists yet); one that drew has closed its pipe."""
+        pid, self._pid = self._pid, 0
+        if not pid:
+            return
+        if self._jobs >= 0:
             try:
-                os.waitpid(w.pid, 0)
-            except ChildProcessError:
+                os.kill(pid, 9)
+            except ProcessLookupError:
                 pass
+        for fd in (self._jobs, self._done):
+            if fd >= 0:
+                os.close(fd)
+        self._jobs = self._done = -1
+        try:
+            os.waitpid(pid, 0)
+        except ChildProcessError:
+            pass
 
 
-def _serve(jobs: int, done: int) -> int:
-    """A worker's life: import the figures' code, wait for a job, draw, report; exit status."""
+def _lead(jobs: int, done: int) -> int:
+    """The leader's life: import the figures' code, wait for the job, fork one follower per
+    further share, draw the first share, collect the followers' names and report them all."""
     from . import plots
 
     plots.warm_up()
@@ -226,9 +212,42 @@ def _serve(jobs: int, done: int) -> int:
         data = f.read()
     if not data:                        # the parent closed the pipe: nothing to draw
         return 0
-    result, folder, names = pickle.loads(data)
+    result, folder, groups = pickle.loads(data)
+    followers = []
+    for group in groups[1:]:
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            status = 1
+            try:
+                os.close(r)
+                for _, fr in followers:
+                    os.close(fr)
+                status = _draw(plots, result, folder, group, w)
+            except BaseException:   # noqa: B036 (a child must reach os._exit, whatever happens)
+                status = 1
+            finally:
+                os._exit(status)
+        os.close(w)
+        followers.append((pid, r))
     with os.fdopen(done, "wb", buffering=0) as out:
+        try:
+            _draw(plots, result, folder, groups[0], out.fileno(), close=False)
+        finally:                        # what the followers wrote counts even if this failed
+            for pid, r in followers:
+                with os.fdopen(r, "rb") as f:
+                    out.write(f.read())
+                os.waitpid(pid, 0)
+    return 0
+
+
+def _draw(plots, result, folder: str, names: list[str], fd: int, close: bool = True) -> int:
+    """Draw `names` into `folder`, writing each name to `fd` once its file is complete."""
+    try:
         for name in names:
             plots.save_figure(result, Path(folder), name)
-            out.write(name.encode() + b"\n")
+            os.write(fd, name.encode() + b"\n")
+    finally:
+        if close:
+            os.close(fd)
     return 0

@@ -41,12 +41,12 @@ def test_workers_write_the_bytes_of_drawing_in_turn(tmp_path, drawn_in_turn):
     r, reference = drawn_in_turn
     with FigureWorkers(2) as workers:
         assert workers.count == 2
-        pids = [w.pid for w in workers._workers]
+        leader = workers._pid
         paths = workers.save(r, tmp_path)
     assert [q.name for q in paths] == list(plots.FIGURE_NAMES)
     for q in paths:
         assert q.read_bytes() == reference[q.name], q.name
-    assert all(_gone(pid) for pid in pids)
+    assert _gone(leader)          # and it reaped the follower it forked before exiting
 
 
 @pytest.mark.parametrize("p, names", [(5, plots.FIGURE_NAMES), (36, ["parameters.png"]),
@@ -85,16 +85,15 @@ def test_a_figure_a_worker_fails_is_drawn_by_the_parent(tmp_path, monkeypatch, d
 
 
 def test_unused_workers_are_stopped_and_reaped():
-    """Workers never handed a result (the run failed before saving) are gone after close."""
+    """A leader never handed a result (the run failed before saving) is gone after close,
+    and reaped (it forks no other worker before it has a result)."""
     workers = FigureWorkers(2)
-    pids = [w.pid for w in workers._workers]
-    assert len(pids) == 2
+    leader = workers._pid
+    assert leader > 0
     workers.close()
-    assert workers.count == 0
-    assert all(_gone(pid) for pid in pids)
-    for pid in pids:
-        with pytest.raises(ChildProcessError):
-            os.waitpid(pid, 0)
+    assert _gone(leader)
+    with pytest.raises(ChildProcessError):
+        os.waitpid(leader, 0)
 
 
 @pytest.mark.parametrize("workers", [1, 2, 3, 4, 6])
