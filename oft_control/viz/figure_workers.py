@@ -213,7 +213,7 @@ def _lead(jobs: int, done: int) -> int:
     if not data:                        # the parent closed the pipe: nothing to draw
         return 0
     result, folder, groups = pickle.loads(data)
-    followers = []
+    followers: list[tuple[int, int]] = []
     for group in groups[1:]:
         r, w = os.pipe()
         pid = os.fork()
