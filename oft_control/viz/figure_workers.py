@@ -35,9 +35,6 @@ MAX_WORKERS = 4
 """One worker per figure at most."""
 WORKERS_ENV = "OFT_FIGURE_WORKERS"
 """Environment variable that sets the number of workers (`default_workers`)."""
-FIGURE_WEIGHTS = {"parameters.png": 2.2, "tracking_error.png": 1.8, "tracking.png": 1.0,
-                  "torques.png": 1.0}
-"""Relative CPU cost of each figure (measured on the two-link arm), to share them out."""
 
 
 def usable_cores() -> int:
@@ -79,15 +76,25 @@ def default_workers() -> int:
     return min(cores, MAX_WORKERS) if load < cores else 0
 
 
-def share_out(names: list[str], workers: int) -> list[list[str]]:
-    """`names` split into `workers` groups of about equal `FIGURE_WEIGHTS` (largest first,
-    each to the lightest group); every group keeps the figures' order."""
+def figure_weights(n: int, p: int) -> dict[str, float]:
+    """CPU seconds each figure takes for `n` joints and `p` parameters (a fit of
+    ``scripts/bench_figures.py`` on the two-link arm and the UR5): the joint grids grow with
+    n, the parameter figure with p up to `viz.plots.SMALL_MULTIPLES_MAX`."""
+    small_multiples = 0 < p <= 12
+    return {"tracking.png": 0.15 + 0.11 * n, "tracking_error.png": 0.6,
+            "parameters.png": 0.15 * p if small_multiples else (0.75 if p else 0.1),
+            "torques.png": 0.15 * n}
+
+
+def share_out(names: list[str], workers: int, weights: dict[str, float]) -> list[list[str]]:
+    """`names` split into `workers` groups of about equal `weights` (largest first, each to
+    the lightest group); every group keeps the figures' order."""
     groups: list[list[str]] = [[] for _ in range(max(workers, 1))]
     load = [0.0] * len(groups)
-    for name in sorted(names, key=lambda n: -FIGURE_WEIGHTS.get(n, 1.0)):
+    for name in sorted(names, key=lambda n: -weights.get(n, 1.0)):
         k = load.index(min(load))
         groups[k].append(name)
-        load[k] += FIGURE_WEIGHTS.get(name, 1.0)
+        load[k] += weights.get(name, 1.0)
     return [sorted(g, key=names.index) for g in groups if g]
 
 
@@ -163,7 +170,8 @@ class FigureWorkers:
 
     def _run(self, result, folder: Path, names: list[str]) -> set[str]:
         """Hand the leader the result and the shares, then collect the names written."""
-        groups = share_out(names, self.count)
+        n, p = result.q.shape[1], result.theta_hat.shape[1]
+        groups = share_out(names, self.count, figure_weights(n, p))
         try:
             data = pickle.dumps((result, str(folder), groups), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception as exc:                # noqa: BLE001 (then the parent draws them)

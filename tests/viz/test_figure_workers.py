@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from oft_control.viz import figure_workers, plots
-from oft_control.viz.figure_workers import FIGURE_WEIGHTS, FigureWorkers, share_out
+from oft_control.viz.figure_workers import FigureWorkers, figure_weights, share_out
 
 from viz.test_plots import _close, synthetic
 
@@ -97,18 +97,30 @@ def test_unused_workers_are_stopped_and_reaped():
 
 
 @pytest.mark.parametrize("workers", [1, 2, 3, 4, 6])
-def test_share_out_draws_every_figure_once_and_balances_the_work(workers):
+@pytest.mark.parametrize("n, p", [(2, 5), (6, 36), (7, 0)])
+def test_share_out_draws_every_figure_once_and_balances_the_work(workers, n, p):
     """Every figure lands in exactly one group, groups keep the figures' order, and no group
     weighs more than an even share plus the heaviest figure (greedy bound)."""
     names = list(plots.FIGURE_NAMES)
-    groups = share_out(names, workers)
-    assert sorted(n for g in groups for n in g) == sorted(names)
+    weights = figure_weights(n, p)
+    groups = share_out(names, workers, weights)
+    assert sorted(m for g in groups for m in g) == sorted(names)
     assert len(groups) == min(workers, len(names))
     for g in groups:
         assert g == sorted(g, key=names.index)
-    total = sum(FIGURE_WEIGHTS[n] for n in names)
-    heaviest = max(FIGURE_WEIGHTS.values())
-    assert max(sum(FIGURE_WEIGHTS[n] for n in g) for g in groups) <= total / len(groups) + heaviest
+    total = sum(weights[m] for m in names)
+    assert max(sum(weights[m] for m in g) for g in groups) <= (total / len(groups)
+                                                             + max(weights.values()))
+
+
+def test_two_workers_split_the_measured_costs_evenly():
+    """With the CPU seconds `scripts/bench_figures.py` measured (two-link: 0.38, 0.52, 0.75,
+    0.31 s; UR5: 0.82, 0.69, 0.76, 0.88 s), the two shares differ by at most 0.25 s."""
+    measured = {(2, 5): (0.38, 0.52, 0.75, 0.31), (6, 36): (0.82, 0.69, 0.76, 0.88)}
+    for (n, p), seconds in measured.items():
+        cost = dict(zip(plots.FIGURE_NAMES, seconds))
+        a, b = share_out(list(plots.FIGURE_NAMES), 2, figure_weights(n, p))
+        assert abs(sum(cost[m] for m in a) - sum(cost[m] for m in b)) <= 0.25, (n, p, a, b)
 
 
 def test_no_workers_on_a_saturated_machine(monkeypatch):
