@@ -110,17 +110,16 @@ class FigureWorkers:
     written, so the imports are paid once and the result is sent once."""
 
     def __init__(self, workers: int | None = None) -> None:
-        self.count = default_workers() if workers is None else workers
-        """Processes that draw (0: `save` draws in this process)."""
+        self.count = max(default_workers() if workers is None else workers, 0)
+        """Processes that draw (0: `save` draws in this process; 1: the leader draws all
+        four, its import of matplotlib still done during the run)."""
         self._pid, self._jobs, self._done = 0, -1, -1
-        if self.count >= 2:
+        if self.count:
             try:
                 self._fork_leader()
             except OSError as exc:      # no more processes: draw in the parent
                 log.info("figure workers not started: %s", exc)
                 self.count = 0
-        else:
-            self.count = 0
 
     def _fork_leader(self) -> None:
         jobs_r, jobs_w = os.pipe()

@@ -35,12 +35,13 @@ def drawn_in_turn(tmp_path_factory):
     return r, {q.name: q.read_bytes() for q in plots.save_figures(r, folder)}
 
 
-def test_workers_write_the_bytes_of_drawing_in_turn(tmp_path, drawn_in_turn):
-    """All four PNG files from 2 workers equal those of `save_figures`, and both workers are
-    reaped afterwards."""
+@pytest.mark.parametrize("count", [1, 2])
+def test_workers_write_the_bytes_of_drawing_in_turn(tmp_path, drawn_in_turn, count):
+    """All four PNG files from 1 or 2 workers equal those of `save_figures`, and the workers
+    are reaped afterwards."""
     r, reference = drawn_in_turn
-    with FigureWorkers(2) as workers:
-        assert workers.count == 2
+    with FigureWorkers(count) as workers:
+        assert workers.count == count
         leader = workers._pid
         paths = workers.save(r, tmp_path)
     assert [q.name for q in paths] == list(plots.FIGURE_NAMES)
