@@ -7,8 +7,8 @@ mathtext parser) while the parent builds and simulates the run; handed the resul
 the other workers from itself and they draw their shares side by side. The PNG files are
 byte-for-byte those of `viz.plots.save_figures` (the same code draws them).
 
-Only where ``os.fork`` is safe and useful: Linux, two or more usable cores, a 1-minute load
-average below their number, no other Python thread running (``OFT_FIGURE_WORKERS=N`` sets the
+Only where ``os.fork`` is safe and useful: Linux, two or more usable cores, fewer other tasks
+running than cores at the start, no other Python thread running (``OFT_FIGURE_WORKERS=N`` sets the
 number of workers, 0 none). A figure a worker did not report as written (it failed, or was killed) is
 drawn again in the parent, so an error surfaces there as it would without workers.
 
@@ -45,12 +45,26 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
+def busy_cores() -> float:
+    """Other tasks running or runnable on the machine right now (the 4th field of
+    ``/proc/loadavg`` less this process); where it cannot be read, the 1-minute load
+    average."""
+    try:
+        with open("/proc/loadavg") as f:
+            return max(int(f.read().split()[3].split("/")[0]) - 1, 0)
+    except (OSError, IndexError, ValueError):
+        try:
+            return os.getloadavg()[0]
+        except OSError:
+            return 0.0
+
+
 def default_workers() -> int:
     """How many workers `FigureWorkers` forks here: one per usable core up to `MAX_WORKERS`;
-    0 (draw in the parent) on one core, off Linux, with other threads running, or when the
-    1-minute load average is not below the number of cores (the workers would only take CPU
-    from the run: they repeat the imports, ≈ 0.6 s CPU each). ``OFT_FIGURE_WORKERS=N`` in the
-    environment sets the number on Linux (0: always draw in the parent)."""
+    0 (draw in the parent) on one core, off Linux, with other threads running, or when no
+    core is free (`busy_cores` ≥ cores: the workers would only add CPU, ≈ 0.2–0.3 s for the
+    result's pickling and copy-on-write). ``OFT_FIGURE_WORKERS=N`` in the environment sets
+    the number on Linux (0: always draw in the parent)."""
     if not sys.platform.startswith("linux") or threading.active_count() > 1:
         return 0
     forced = os.environ.get(WORKERS_ENV, "").strip()
@@ -69,11 +83,7 @@ def default_workers() -> int:
     cores = usable_cores()
     if cores < 2:
         return 0
-    try:
-        load = os.getloadavg()[0]
-    except OSError:
-        load = 0.0
-    return min(cores, MAX_WORKERS) if load < cores else 0
+    return min(cores, MAX_WORKERS) if busy_cores() < cores else 0
 
 
 def figure_weights(n: int, p: int) -> dict[str, float]:

@@ -125,22 +125,32 @@ def test_two_workers_split_the_measured_costs_evenly():
 
 
 def test_no_workers_on_a_saturated_machine(monkeypatch):
-    """At a 1-minute load average of 2 on 2 cores the default is to draw in this process; at
-    0.5 it is one worker per core."""
+    """With 2 other tasks running on 2 cores the default is to draw in this process; with 1
+    (a core free) it is one worker per core."""
     monkeypatch.delenv("OFT_FIGURE_WORKERS", raising=False)
     monkeypatch.setattr(figure_workers, "usable_cores", lambda: 2)
     monkeypatch.setattr(figure_workers.threading, "active_count", lambda: 1)
     monkeypatch.setattr(figure_workers.sys, "platform", "linux")
-    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (2.0, 2.0, 2.0))
+    monkeypatch.setattr(figure_workers, "busy_cores", lambda: 2)
     assert figure_workers.default_workers() == 0
-    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (0.5, 0.5, 0.5))
+    monkeypatch.setattr(figure_workers, "busy_cores", lambda: 1)
     assert figure_workers.default_workers() == 2
+
+
+def test_busy_cores_reads_the_running_tasks(monkeypatch, tmp_path):
+    """`busy_cores` is the running count of /proc/loadavg less this process: "5/180" → 4."""
+    real_open = open
+    loadavg = tmp_path / "loadavg"
+    loadavg.write_text("9.50 9.00 8.00 5/180 12345\n")
+    monkeypatch.setattr("builtins.open", lambda path, *a, **k: real_open(
+        loadavg if path == "/proc/loadavg" else path, *a, **k))
+    assert figure_workers.busy_cores() == 4
 
 
 @pytest.mark.parametrize("value, count", [("0", 0), ("3", 3), (" 1 ", 1)])
 def test_the_environment_sets_the_number_of_workers(monkeypatch, value, count):
-    """OFT_FIGURE_WORKERS overrides the load rule (here at a load of 9 on 2 cores)."""
-    monkeypatch.setattr(figure_workers.os, "getloadavg", lambda: (9.0, 9.0, 9.0))
+    """OFT_FIGURE_WORKERS overrides the load rule (here 9 tasks busy on 2 cores)."""
+    monkeypatch.setattr(figure_workers, "busy_cores", lambda: 9)
     monkeypatch.setenv("OFT_FIGURE_WORKERS", value)
     assert figure_workers.default_workers() == count
 
