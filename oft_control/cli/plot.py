@@ -21,13 +21,15 @@ def add_parser(sub) -> None:
 
 
 def figure_bytes(result) -> dict[str, bytes]:
-    """The run figures of `result` as PNG bytes by file name (`viz.plots.save_figures`)."""
+    """The run figures of `result` as PNG bytes by file name (those of
+    `viz.plots.save_figures`, drawn side by side by `viz.figure_workers.FigureWorkers` when a
+    core is free)."""
     import tempfile
 
-    from ..viz.plots import save_figures
+    from ..viz.figure_workers import FigureWorkers
 
-    with tempfile.TemporaryDirectory(prefix="oft-plot-") as tmp:
-        return {path.name: path.read_bytes() for path in save_figures(result, Path(tmp))}
+    with tempfile.TemporaryDirectory(prefix="oft-plot-") as tmp, FigureWorkers() as workers:
+        return {path.name: path.read_bytes() for path in workers.save(result, Path(tmp))}
 
 
 def cmd_plot(args) -> int:
