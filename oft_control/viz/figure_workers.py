@@ -124,6 +124,8 @@ class FigureWorkers:
         """Processes that draw (0: `save` draws in this process; 1: the leader draws all
         four, its import of matplotlib still done during the run)."""
         self._pid, self._jobs, self._done = 0, -1, -1
+        if self.count and not hasattr(os, "fork"):
+            self.count = 0
         if self.count:
             try:
                 self._fork_leader()
