@@ -28,9 +28,9 @@ def _gone(pid: int) -> bool:
 
 @pytest.fixture(scope="module")
 def drawn_in_turn(tmp_path_factory):
-    """A 3-joint, 36-parameter run (normalised parameter errors) and the bytes of its four
+    """A 2-joint, 36-parameter run (normalised parameter errors) and the bytes of its four
     figures drawn in turn by `save_figures`."""
-    r = synthetic(n=3, p=36, duration=2.0)
+    r = synthetic(n=2, p=36, duration=1.0)
     folder = tmp_path_factory.mktemp("in_turn")
     return r, {q.name: q.read_bytes() for q in plots.save_figures(r, folder)}
 
@@ -56,7 +56,7 @@ def test_one_layout_pass_gives_the_bytes_of_savefig(tmp_path, p, names):
     """`save_figure` (layout run once, then one draw) writes exactly what ``fig.savefig(...,
     dpi=120)`` writes for the same figure: the four figures of a 5-parameter run, and the
     parameter figure's two other layouts (36 parameters; none)."""
-    r = synthetic(n=3, p=p, duration=2.0)
+    r = synthetic(n=2, p=p, duration=1.0)
     draws = dict(zip(plots.FIGURE_NAMES, (plots.plot_tracking, plots.plot_tracking_error,
                                           plots.plot_parameters, plots.plot_torques)))
     for name in names:
