@@ -194,7 +194,7 @@ def add_plant_arguments(p) -> None:
         g.add_argument(c.flag, type=float_list, default=None, dest=f"friction_{c.name}",
                        metavar="V" if c.shared else "V1,V2,…",
                        help=f"{c.description}, {c.unit} "
-                            f"{'(one value or one per joint' if c.shared else '(per joint'}; "
+                            f"(one value for every joint, or one per joint; "
                             f"term {'/'.join(terms)}"
                             f"{f'; default {c.default:g}' if c.default is not None else ''})")
     g.add_argument("--armature", type=float_list, default=None, metavar="J1,J2,…",

@@ -96,6 +96,17 @@ class PlantSpec:
         return ", ".join(parts) if len(parts) > 1 else f"{self.engine}, the model itself"
 
 
+def broadcast_one(value, n: int):
+    """A per-joint coefficient as given (``[plant]``, ``--viscous``…): one value — a number or
+    a one-element list — serves all `n` joints; anything else is returned as it is (its
+    length is checked by `JointFriction`)."""
+    if isinstance(value, (int, float)):
+        return (float(value),) * n
+    if isinstance(value, (list, tuple)) and len(value) == 1 and isinstance(value[0], (int, float)):
+        return (float(value[0]),) * n
+    return value
+
+
 def plant_friction(spec: PlantSpec, robot):
     """The `JointFriction` of a plant spec for `robot` (its joint count and URDF), or None."""
     from .friction import JointFriction, friction_preset, from_urdf_dynamics
@@ -113,8 +124,7 @@ def plant_friction(spec: PlantSpec, robot):
         if unknown:
             raise ConfigError(f"plant friction coefficient {unknown[0]!r} is unknown; valid: "
                               f"{list(COEFFICIENTS)}", value=unknown[0], valid=list(COEFFICIENTS))
-        coeffs = {k: (v if COEFFICIENTS[k].shared or not isinstance(v, (int, float))
-                      else (float(v),) * n)
+        coeffs = {k: (v if COEFFICIENTS[k].shared else broadcast_one(v, n))
                   for k, v in spec.friction_coefficients.items()}
         friction = JointFriction(spec.friction_terms, **coeffs)
     else:

@@ -73,3 +73,33 @@ def test_a_plant_urdf_with_the_locked_joint_welded_takes_the_models_other_locks(
     robot = load_robot("two_link", lock_joints={"joint2": 0.0})
     plant = build_plant(PlantSpec(urdf=str(welded)), robot)
     assert plant.robot.joint_names == robot.joint_names == ["joint1"]
+
+
+@pytest.mark.parametrize("flag, name", [("--viscous", "viscous"), ("--coulomb", "coulomb")])
+@pytest.mark.parametrize("command", ["run", "tune"])
+def test_one_friction_value_on_the_command_line_serves_every_joint(command, flag, name):
+    """`--viscous 0.05` (one value, parsed as a one-element list) gives every joint of the
+    two-link arm 0.05, exactly as the TOML scalar `[plant] viscous = 0.05` does; two values
+    stay per joint, and three on a 2-joint arm are still refused."""
+    import numpy as np
+
+    from oft_control.cli import build_parser
+    from oft_control.cli.args import plant_spec_from_args
+    from oft_control.model.catalog import load_robot
+    from oft_control.model.plant_spec import plant_friction
+
+    robot = load_robot("two_link")
+    other = "--coulomb" if name == "viscous" else "--viscous"
+    tail = ["two_link"] if command == "tune" else []
+    args = build_parser().parse_args([command, *tail, "--friction-model", "viscous+coulomb",
+                                      flag, "0.05", other, "0.3,0.2"])
+    from_cli = plant_friction(plant_spec_from_args(args), robot)
+    np.testing.assert_array_equal(getattr(from_cli, name), [0.05, 0.05])
+    toml_like = PlantSpec(friction_terms="viscous+coulomb", friction_coefficients={
+        name: 0.05, ("coulomb" if name == "viscous" else "viscous"): [0.3, 0.2]})
+    from_toml = plant_friction(toml_like, robot)
+    np.testing.assert_array_equal(from_cli.viscous, from_toml.viscous)
+    np.testing.assert_array_equal(from_cli.coulomb, from_toml.coulomb)
+    with pytest.raises(ConfigError, match="needs one value per joint"):
+        plant_friction(PlantSpec(friction_terms="viscous+coulomb", friction_coefficients={
+            "viscous": [0.1, 0.1, 0.1], "coulomb": [0.3]}), robot)
