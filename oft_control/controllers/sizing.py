@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .gains import OFTGains
-from .stability import ArmPostures, SampledLoop, arm_stability_bound
+from .stability import ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,12 @@ class GainSizing:
             stays stable with every K_ϑ,i, K_σ,i multiplied by g_m, on every posture the
             trajectory visits. 4 leaves room for what the bound leaves out (the adaptation's
             own stiffness Y_d Γ Y_dᵀ); `check_sampled_gains` warns below `WARN_MARGIN`.
+        adaptation_margin: gain margin g_Γ ≥ 1 on Γ alone the sizing keeps in the sampled loop
+            with the whole adaptive law (docs/theory.md §8): when the controller is sampled and
+            the postures carry the regressor, the Γ_k of the parameters that carry the fastest
+            mode are lowered until every Γ_k could be multiplied by g_Γ before that loop loses
+            stability. With Γ sized only by §4, the arms that diverged or did not settle at
+            1 kHz had g*_Γ ≤ 0.97, those that settled ≥ 1.2; 2 settles z1 too (docs/survey.md).
     """
 
     share: float = 0.25
@@ -48,6 +54,7 @@ class GainSizing:
     gamma_scale: float = 10.0
     gamma_floor: float = 1e-3
     stability_margin: float = 4.0
+    adaptation_margin: float = 2.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -57,9 +64,10 @@ class GainSizing:
         if self.share > 0.5:
             raise ConfigError(f"gain sizing share = {self.share} must be ≤ 0.5 (K_ϑ + K_σ "
                               f"would exceed the torque margin)")
-        if self.stability_margin < 1:
-            raise ConfigError(f"gain sizing stability_margin = {self.stability_margin} must be "
-                              f"≥ 1 (a factor on the gains at the stability limit)")
+        for name in ("stability_margin", "adaptation_margin"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"gain sizing {name} = {getattr(self, name)} must be ≥ 1 (a "
+                                  f"factor on the gains at the stability limit)")
 
 
 def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, theta_nominal,
@@ -77,7 +85,8 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
         sizing: the sizing rules (default `GainSizing()`).
         loop: the sampler (None: continuous time, no sampled-data bound).
         postures: the plant's inverse inertias along the trajectory (`ArmPostures.along`),
-            needed with `loop`.
+            needed with `loop`; with the regressor along them (`ArmPostures.with_regressor`)
+            Γ is sized within the adaptive loop's bound too (`scale_adaptation_to_margin`).
     """
     s = sizing or GainSizing()
     limit = np.asarray(torque_limit, dtype=float)
@@ -102,7 +111,12 @@ def margin_sized_gains(torque_limit, peak_required_torque, inertia_diagonal, the
                          filter_pole=np.full(n, s.filter_pole),
                          filter_gain=np.full(n, s.filter_gain),
                          adaptation_gain=s.gamma_scale * np.maximum(theta, floor), xi=s.xi)
-        return _scaled(trial, scale_to_margin(trial, postures, loop, s.stability_margin))
+        feedback = ArmPostures(postures.times, postures.inverse_inertia)   # K first, then Γ
+        sized = _scaled(trial, scale_to_margin(trial, feedback, loop, s.stability_margin))
+        if postures.regressor is None:
+            return sized
+        return _scaled(sized, 1.0, scale_adaptation_to_margin(sized, postures, loop,
+                                                               s.adaptation_margin))
     floor = s.gamma_floor * (theta.max() if theta.size and theta.max() > 0 else 1.0)
     return OFTGains(k_damping=k.copy(), k_stiffness=k.copy(), sigma=s.sigma,
                     filter_pole=np.full(n, s.filter_pole), filter_gain=np.full(n, s.filter_gain),
@@ -221,6 +235,33 @@ def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: flo
             break
         scale = scale * (target / lam) ** (joint / joint.max())
     bound = arm_stability_bound(_scaled(gains, scale), postures, loop)
+    if bound.factor < margin:
+        scale = scale * bound.factor / margin
+    return scale
+
+
+def scale_adaptation_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float,
+                               steps: int = 12) -> np.ndarray:
+    """Factors ≤ 1 per parameter on Γ that give validated OFT gains the margin `margin` on Γ
+    alone in the sampled loop with the whole adaptive law (`stability.adaptation_bound`,
+    docs/theory.md §8; all ones when they have it, or without a regressor). The parameters
+    that carry the fastest mode at the worst posture are lowered first (Γ_k divided by
+    ρ^(s_k/max s), ρ = g_Γ/g*_Γ, s_k the parameter's share Γ_k (Y_kᵀv)² of the mode); a last
+    uniform factor g*_Γ/g_Γ makes the bound hold exactly (g*_Γ is a factor on every Γ_k)."""
+    p = postures.regressor.shape[2] if postures.regressor is not None else 0
+    gamma = np.atleast_1d(np.asarray(gains.adaptation_gain, float))
+    if p == 0 or gamma.size not in (1, p):
+        return np.ones(max(gamma.size, 1))
+    scale = np.ones(p)
+    for _ in range(steps):
+        bound = adaptation_bound(_scaled(gains, 1.0, scale), postures, loop)
+        if bound.factor >= margin:
+            return scale
+        share = bound.participation
+        if share.size != p or share.max() <= 0:
+            break
+        scale = scale * (bound.factor / margin) ** (share / share.max())
+    bound = adaptation_bound(_scaled(gains, 1.0, scale), postures, loop)
     if bound.factor < margin:
         scale = scale * bound.factor / margin
     return scale

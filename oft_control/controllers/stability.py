@@ -239,13 +239,16 @@ def effective_inertia(robot, trajectory, duration: float, samples: int = 201) ->
 
 
 def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, filter_pole,
-                    filter_gain, loop: SampledLoop, k_adapt: np.ndarray | None = None
-                    ) -> np.ndarray:
+                    filter_gain, loop: SampledLoop, k_adapt: np.ndarray | None = None,
+                    xi: float | None = None) -> np.ndarray:
     """Transition matrix over one period of the whole arm's linearised sampled loop at one
     posture: M q̃̈ = −τ_fb couples the joints through M⁻¹ (`m_inv`, (n, n), 1/(kg·m²)); each
     joint has its own filter, gains (N·m, (n,)) and optional actuator lag; `k_adapt`, the
-    adaptive law's Y_d Γ Y_dᵀ (N·m/rad, (n, n)), adds to the held feedback. State (q̃, q̃̇,
-    [τ_a,] x_c, the delay line), n values each."""
+    adaptive law's Y_d Γ Y_dᵀ (N·m/rad, (n, n)), adds to the held feedback. With `xi` (ξ, the
+    update law's gain) the rest of the adaptive law is in the loop too (Y_d frozen at the
+    posture): w = Y_d Γ z − Y_d θ adds to the torque and flows as ẇ = −ξ K_Γ (ϑ − σ y) over
+    the period (docs/theory.md §8). State (q̃, q̃̇, [τ_a,] x_c, the delay line[, w]), n values
+    each."""
     n = m_inv.shape[0]
     kd, ks = np.broadcast_to(k_damping, (n,)), np.broadcast_to(k_stiffness, (n,))
     a_f, b_f = np.broadcast_to(filter_pole, (n,)), np.broadcast_to(filter_gain, (n,))
@@ -265,8 +268,15 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
                                                                         inv_lag]) * t_s
         phi = expm(block)
         ad, bd = phi[:3 * n, :3 * n], phi[:3 * n, 3 * n:]
-    size = (n_p + 1 + d) * n
-    i_x = n_p * n
+    integral = k_adapt is not None and xi is not None
+    if integral:
+        # w stays in the range of K_Γ = range(Y_d): its coordinates r in an orthonormal basis
+        # U of that range (directions Y_d cannot move are no state: they would stay at 1)
+        vals, vecs = np.linalg.eigh(0.5 * (k_adapt + k_adapt.T))
+        basis = vecs[:, vals > 1e-12 * max(float(vals.max()), 1e-300)]
+    rank = basis.shape[1] if integral else 0
+    size = (n_p + 1 + d) * n + rank
+    i_x, i_w = n_p * n, (n_p + 1 + d) * n
     y = np.zeros((n, size))                      # the measured error: q̃_k, or slot d of the line
     y[np.arange(n), (0 if d == 0 else i_x + d * n) + np.arange(n)] = 1.0
     x_rows = np.zeros((n, size))
@@ -274,6 +284,8 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
     u = (kd * b_f + ks * sigma)[:, None] * y + kd[:, None] * x_rows
     if k_adapt is not None:
         u = u + k_adapt @ y
+    if integral:
+        u[:, i_w:] = basis
     m = np.zeros((size, size))
     m[:n_p * n, :n_p * n] = ad
     m[:n_p * n] += bd @ u
@@ -282,6 +294,11 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
     for j in range(d):                            # slot 1 ← q̃_k, slot j+1 ← slot j
         src = np.arange(n) if j == 0 else i_x + j * n + np.arange(n)
         m[i_x + (j + 1) * n + np.arange(n), src] = 1.0
+    if integral:
+        # ∫ϑ over the period with y_k held: ϑ(t) = e^{−At}(x_c + B y_k), so (1 − a)/A (x_c + B y)
+        theta_integral = ((1.0 - decay) / a_f)[:, None] * (x_rows + b_f[:, None] * y)
+        m[i_w:] = -float(xi) * basis.T @ k_adapt @ (theta_integral - sigma * t_s * y)
+        m[i_w + np.arange(rank), i_w + np.arange(rank)] += 1.0
     return m
 
 
@@ -338,6 +355,40 @@ def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candida
                                           if k_adapt is not None else None)
     return LoopBound(float(best), float(postures.times[where]), joint,
                      0.0 if param is None else float(param.sum()))
+
+
+def adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 5,
+                     upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
+    """g*_Γ of validated OFT gains along `postures` (with a regressor): the factor on every Γ_k
+    alone (K_ϑ, K_σ as they are) at which the whole-arm loop with the whole adaptive law
+    (`arm_loop_matrix` with K_Γ and ξ) loses stability, the smallest over the `candidates`
+    postures whose fastest mode of M⁻¹(W + K_Γ) is fastest (docs/theory.md §8). `upper` when
+    the law has no adaptation stiffness here (no regressor, or Γ of another length);
+    `participation` holds the parameters' shares of the fastest mode at the worst posture."""
+    k_adapt = postures.adaptation_stiffness(gains.adaptation_gain)
+    if k_adapt is None:
+        return LoopBound(float(upper), 0.0, np.zeros(0), 0.0)
+    kd, ks = np.asarray(gains.k_damping, float), np.asarray(gains.k_stiffness, float)
+    sigma, a_f, b_f = float(gains.sigma), gains.filter_pole, gains.filter_gain
+    weight = kd * np.asarray(b_f, float) + ks * sigma
+    m_inv = postures.inverse_inertia
+    lam = np.max(np.linalg.eigvals(m_inv @ (np.diag(weight) + k_adapt)).real, axis=1)
+    order = np.argsort(lam)[::-1][:candidates]
+
+    def stable(factor: float, k: int) -> bool:
+        return spectral_radius(arm_loop_matrix(m_inv[k], kd, ks, sigma, a_f, b_f, loop,
+                                               factor * k_adapt[k], float(gains.xi))) < 1.0
+
+    best, where = upper, int(order[0])
+    for k in order:
+        g = _bisect_factor(functools.partial(stable, k=int(k)), upper, tolerance)
+        if g < best:
+            best, where = g, int(k)
+    sub = ArmPostures(postures.times[where:where + 1], m_inv[where:where + 1],
+                      postures.regressor[where:where + 1])
+    _, _, joint, param = sub.fastest_mode(weight, gains.adaptation_gain)
+    return LoopBound(float(best), float(postures.times[where]), param,
+                     float(param.sum()))
 
 
 def _bisect_factor(stable, upper: float, tolerance: float) -> float:

@@ -366,6 +366,8 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
         gains = preset_file_gains(spec, robot, regressor)
     elif gains is None:
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
+        if postures is not None:       # Γ sized within the adaptive loop's bound as well
+            postures = postures.with_regressor(regressor, trajectory)
         gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
                                    loop=loop, postures=postures)
     return regressor, gains, theta

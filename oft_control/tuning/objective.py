@@ -18,6 +18,10 @@ members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
   + P (1 + excess / h), with excess the largest |τ|/τ_max − (1 − h);
 * some member clipped (saturated_fraction > 0): + 3 P (1 + worst clipped fraction);
 * some member diverged or failed (status not ``ok``, or a NaN error): 100 P.
+* refused before simulating (`StabilityCheck`, sampled runs only): a candidate whose
+  linearised sampled loop is unstable — g* < 1 (the feedback) or g*_Γ < 1 (with the whole
+  adaptive law), docs/theory.md §8 — is not simulated; it scores 100 P as a divergence does,
+  its `Score.pruned` says why ("stability bound g* = 0.7 < 1").
 
 Batches: members differ in the plant (drawn inertias, friction, armature), so one
 `simulate_batch` runs all candidates of a batch on one member's plant (the trajectory terms
@@ -61,6 +65,9 @@ class Score:
         peak_torque_ratio: the largest commanded torque over the limit, |τ|/τ_max.
         worst_saturated_fraction: the largest fraction of time clipped.
         failed: members whose status was not ``ok``.
+        stability_factor: the smaller of g* and g*_Γ of the sampled loop (None: not checked,
+            e.g. continuous time).
+        pruned: why the candidate was refused without a simulation (None: it was simulated).
     """
 
     value: float
@@ -71,6 +78,8 @@ class Score:
     peak_torque_ratio: float
     worst_saturated_fraction: float
     failed: int
+    stability_factor: float | None = None
+    pruned: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready figures."""
@@ -120,6 +129,52 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
                  [float(p) for p in peak], float(ratio), float(clipped), failed)
 
 
+def refused_score(reason: str, factor: float, duration: float) -> Score:
+    """The score of a candidate refused before simulating (see the module docstring)."""
+    return Score(100.0 * (duration + 100.0), None, math.inf, None, [], 0.0, 0.0, 0,
+                 stability_factor=float(factor), pruned=reason)
+
+
+class StabilityCheck:
+    """The sampled loop's bounds of a candidate's gains on a built run, before simulating
+    (docs/theory.md §8): g* of the feedback (`experiments.run_spec.sampled_stability_factor`)
+    and g*_Γ of the loop with the whole adaptive law (`controllers.stability.adaptation_bound`,
+    the controller's regressor along the run's postures, computed once). Empty in continuous
+    time."""
+
+    def __init__(self, built) -> None:
+        self.built = built
+        self._postures = None
+
+    def factors(self, gains) -> dict[str, float]:
+        """{"g*": …, "g*_Γ": …} of OFT `gains` ({} in continuous time; only g* when the
+        feedback alone is unstable)."""
+        if self.built.postures is None:
+            return {}
+        from ..controllers.stability import SampledLoop, adaptation_bound
+        from ..experiments.run_spec import sampled_stability_factor
+
+        built = self.built
+        if self._postures is None:
+            self._postures = built.postures.with_regressor(built.setup.regressor,
+                                                           built.trajectory)
+        loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+        feedback = sampled_stability_factor(built, gains)
+        if feedback < 1.0:             # the feedback alone is unstable: g*_Γ would be 0
+            return {"g*": feedback}
+        valid = gains.validated(built.robot.nv, built.setup.regressor.num_parameters)
+        return {"g*": feedback, "g*_Γ": adaptation_bound(valid, self._postures, loop).factor}
+
+    def refusal(self, factors: dict[str, float]) -> str | None:
+        """Why gains with these `factors` are refused (None: they are not)."""
+        bad = [f"{k} = {v:.2g} < 1" for k, v in factors.items() if v < 1.0]
+        if not bad:
+            return None
+        rate = self.built.spec.sensor.sample_rate_hz
+        return (f"stability bound {' and '.join(bad)}: the linearised loop sampled at "
+                f"{rate:g} Hz is unstable (docs/theory.md §8); not simulated")
+
+
 _WORKER_STATE: dict = {}
 
 
@@ -157,13 +212,15 @@ class Evaluator:
 
     def __init__(self, setup, members: list, duration: float, workers: int = 1,
                  headroom: float = TORQUE_HEADROOM, error_margin: float = ERROR_MARGIN,
-                 scheduler: str | None = None) -> None:
+                 scheduler: str | None = None, stability: StabilityCheck | None = None
+                 ) -> None:
         if isinstance(workers, bool) or int(workers) != workers or workers < 1:
             raise ConfigError(f"workers = {workers!r}: expected a whole number ≥ 1")
         self.setup, self.members, self.duration = setup, members, duration
         self.headroom, self.error_margin = headroom, error_margin
         self.workers = min(int(workers), len(members))
         self.scheduler = scheduler
+        self.stability = stability
         self._pool = None
         self._client = self._remote = None
 
@@ -210,6 +267,20 @@ class Evaluator:
         return [[per_member[m][c] for m in ms] for c in range(len(gains))]
 
     def scores(self, gains: list) -> list[Score]:
-        """One `Score` per candidate."""
-        return [score(ms, self.duration, self.headroom, self.error_margin)
-                for ms in self.member_metrics(gains)]
+        """One `Score` per candidate; with a `StabilityCheck`, the candidates beyond the
+        sampled loop's bound are refused (`refused_score`) and only the others simulated."""
+        checks = [self.stability.factors(g) if self.stability is not None else {}
+                  for g in gains]
+        reasons = [self.stability.refusal(c) if self.stability is not None else None
+                   for c in checks]
+        kept = [g for g, r in zip(gains, reasons) if r is None]
+        simulated = iter(self.member_metrics(kept) if kept else [])
+        out = []
+        for c, r in zip(checks, reasons):
+            factor = min(c.values()) if c else None
+            if r is not None:
+                out.append(refused_score(r, factor, self.duration))
+                continue
+            s = score(next(simulated), self.duration, self.headroom, self.error_margin)
+            out.append(replace(s, stability_factor=factor))
+        return out

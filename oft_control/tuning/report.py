@@ -60,6 +60,7 @@ def unsettled_reasons(result) -> list[str]:
     req = result.task.request
     duration, h = req.spec.duration, req.torque_headroom
     scores, n = result.scores or [result.best.score], result.trials
+    pruned = [s for s in scores if s.get("pruned")]
     failed = sum(1 for s in scores if s["failed"])
     clipped = sum(1 for s in scores if not s["failed"] and s["worst_saturated_fraction"] > 0)
     band = sum(1 for s in scores if not s["failed"] and s["worst_saturated_fraction"] == 0
@@ -72,6 +73,12 @@ def unsettled_reasons(result) -> list[str]:
                    + (f"the {rate:g} Hz sampled loop; a higher --sample-rate or narrower "
                       f"--space-override cap_omega,filter_pole help" if rate
                       else "the step --dt; a smaller --dt helps") + ")")
+    if pruned:
+        lowest = min(s["stability_factor"] for s in pruned)
+        out.append(f"the stability bound: {len(pruned)} of {n} trials were refused before "
+                   f"simulating, their linearised sampled loop unstable (lowest bound "
+                   f"{lowest:.2g} < 1, docs/theory.md §8; a higher --sample-rate or a narrower "
+                   f"--space-override cap_omega,gamma_scale helps)")
     if clipped:
         out.append(f"clipping: {clipped} of {n} trials clipped a torque on some member (the "
                    f"limits leave too little margin over the trajectory's torque: a slower "
@@ -148,7 +155,8 @@ def _figures(c) -> list[str]:
             f"{', '.join(f'{p:.2f}' for p in s['peak_torque_Nm'])} N·m "
             f"({100 * s['peak_torque_ratio']:.1f} % of the limit)",
             f"- worst time clipped: {100 * s['worst_saturated_fraction']:.3f} %",
-            f"- members failed: {s['failed']}"]
+            f"- members failed: {s['failed']}"] + (
+                [f"- refused: {s['pruned']}"] if s.get("pruned") else [])
 
 
 def _value(c) -> float:

@@ -34,7 +34,7 @@ from ..trajectory_file import trajectory_file_digests
 from . import study_folder
 from .limits import check_sizes
 from .monte_carlo import PlantUncertainty, check_uncertainty, monte_carlo_members
-from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score
+from .objective import ERROR_MARGIN, TORQUE_HEADROOM, Evaluator, Score, StabilityCheck
 from .space import GainContext, SearchSpace
 
 log = logging.getLogger(__name__)
@@ -358,7 +358,7 @@ def _run_held(task: Task, on_batch, progress) -> TuneResult:
     try:
         with Evaluator(task.built.setup, task.members, duration, request.workers,
                        request.torque_headroom, request.error_margin,
-                       scheduler=request.scheduler) as ev:
+                       scheduler=request.scheduler, stability=StabilityCheck(task.built)) as ev:
             while done < request.trials:
                 start = time.perf_counter()
                 k = min(request.batch, request.trials - done)
@@ -368,6 +368,8 @@ def _run_held(task: Task, on_batch, progress) -> TuneResult:
                 for t, g, s in zip(trials, gains, scores):
                     t.set_user_attr("score", s.to_dict())
                     t.set_user_attr("gains", g.to_dict())
+                    if s.pruned:
+                        t.set_user_attr("pruned", s.pruned)
                     study.tell(t, s.value)
                 done += k
                 spent += time.perf_counter() - start

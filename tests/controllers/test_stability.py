@@ -230,3 +230,56 @@ def test_the_adaptation_stiffness_enters_as_a_held_stiffness():
                                             SampledLoop(1e-3), k_gamma))
     roots = closed_form_roots(0.585, 10.0, 10.0 + k_gamma[0, 0] / SIGMA, 1e-3, 0)
     np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(roots), atol=1e-10)
+
+
+def test_the_adaptive_loops_bound_against_the_simulator():
+    """The whole adaptive law in the loop (`adaptation_bound`, K_Γ and the ξ-integral of ż):
+    at a fixed posture (two-link arm held at q = (1.2, 0.3708) rad, Y_d = the gravity columns,
+    constant, so the frozen-Y_d loop is exact), exact θ̂(0) = θ, sampled at 1 kHz, started
+    1e-3 rad off: Γ at 0.8 g*_Γ decays (max |q̃| over the last 0.5 s of 3 s < 1e-4 rad), at
+    1.25 g*_Γ grows (> 1e-3 rad, above the start's 4e-4)."""
+    from oft_control.controllers import build_controller
+    from oft_control.controllers.stability import adaptation_bound
+    from oft_control.simulation import simulate
+
+    built = build_run(RunSpec(trajectory="home", amplitude=1e-6, home=(1.2, 0.3708),
+                              theta0_scale=1.0, duration=3.0, q0_offset=(1e-3, -1e-3),
+                              sensor=SensorModel(1000.0)))
+    g0 = built.setup.oft_gains
+    postures = built.postures.with_regressor(built.setup.regressor, built.trajectory)
+    bound = adaptation_bound(g0, postures, SampledLoop(1e-3))
+    assert 10 < bound.factor < 1e3 and bound.adaptation_share > 0
+    tail = {}
+    for mult in (0.8, 1.25):
+        gains = g0.scaled(adaptation_gain=mult * bound.factor)
+        ctrl = build_controller("adaptive_oft", replace(built.setup, oft_gains=gains))
+        result = simulate(built.plant, ctrl, built.options)
+        err = np.abs(result.tracking_error).max(axis=1)
+        tail[mult] = err[result.t > result.t[-1] - 0.5].max()
+    assert tail[0.8] < 1e-4 and tail[1.25] > 1e-3
+
+
+def test_sampled_sizing_lowers_gamma_into_the_adaptive_bound():
+    """`margin_sized_gains` with postures that carry the regressor: g*_Γ ≥ the margin g_Γ = 2
+    (within the bisection's 1 %), Γ only lowered (never raised), K as without the regressor;
+    on a Γ already within the bound nothing changes."""
+    from oft_control.controllers.stability import adaptation_bound
+    from oft_control.regressor.two_link import TwoLinkRegressor
+
+    built = build_run(RunSpec(duration=2.0, sensor=SensorModel(1000.0)))
+    reg, traj = TwoLinkRegressor(), built.trajectory
+    theta = reg.true_parameters(built.robot)
+    postures = built.postures.with_regressor(reg, traj)
+    loop = SampledLoop(1e-3)
+    limit, peak = built.robot.effort_limit, built.peak_required_torque
+    inertia = np.diag(built.robot.mass_matrix(traj.offset))
+    eager = GainSizing(gamma_scale=3000.0)          # Γ 300× the default: beyond the bound
+    plain = margin_sized_gains(limit, peak, inertia, theta, eager, loop, built.postures)
+    sized = margin_sized_gains(limit, peak, inertia, theta, eager, loop, postures)
+    np.testing.assert_array_equal(sized.k_damping, plain.k_damping)
+    assert adaptation_bound(plain, postures, loop).factor < 1
+    assert adaptation_bound(sized, postures, loop).factor >= 2.0 * 0.99
+    assert np.all(sized.adaptation_gain <= plain.adaptation_gain * (1 + 1e-12))
+    default = margin_sized_gains(limit, peak, inertia, theta, GainSizing(), loop, postures)
+    np.testing.assert_array_equal(default.adaptation_gain, margin_sized_gains(
+        limit, peak, inertia, theta, GainSizing(), loop, built.postures).adaptation_gain)

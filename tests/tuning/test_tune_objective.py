@@ -100,3 +100,48 @@ def test_batched_evaluation_equals_single_runs(built):
             assert metrics[c][m]["peak_torque_cmd_Nm"] == pytest.approx(
                 one["peak_torque_cmd_Nm"], rel=1e-9)
     assert metrics[0][0]["final_error_rad"] != metrics[1][0]["final_error_rad"]
+
+
+def test_a_candidate_beyond_the_sampled_bound_is_refused_without_a_simulation(built,
+                                                                              monkeypatch):
+    """On the two-link arm sampled at 1 kHz: the recommended gains with K_ϑ, K_σ multiplied
+    by 2 g* (g* = 0.5) and with Γ multiplied by 2 g*_Γ (g*_Γ = 0.5) are refused — not
+    simulated, the reason "stability bound g* = 0.5 < 1" / "g*_Γ = 0.5 < 1" in the score,
+    which ranks with a divergence (100 P); the recommended gains alone are simulated (the
+    bound itself is checked against the simulator in tests/controllers/test_stability.py),
+    and the failed tune's "what bound it" list counts the refused trials."""
+    from types import SimpleNamespace
+
+    from oft_control.tuning import objective
+    from oft_control.tuning.objective import StabilityCheck
+    from oft_control.tuning.report import unsettled_reasons
+
+    check = StabilityCheck(built)
+    g0 = built.setup.oft_gains
+    f0 = check.factors(g0)
+    assert f0["g*"] > 1 and f0["g*_Γ"] > 1
+    fast = g0.scaled(k_damping=2 * f0["g*"], k_stiffness=2 * f0["g*"])
+    eager = g0.scaled(adaptation_gain=2 * f0["g*_Γ"])
+    simulated = []
+    real = objective._member_batch
+
+    def counting(m, gains, setup=None, members=None):
+        simulated.append(len(gains))
+        return real(m, gains, setup, members)
+    monkeypatch.setattr(objective, "_member_batch", counting)
+    members = monte_carlo_members(built, 1, seed=1)
+    scores = Evaluator(built.setup, members, 2.0, stability=check).scores([g0, fast, eager])
+    assert simulated == [1]                              # one member, one candidate run
+    assert scores[0].pruned is None and scores[0].stability_factor == pytest.approx(
+        min(f0.values()))
+    assert "stability bound g* = 0.5 < 1" in scores[1].pruned
+    assert "g*_Γ = 0.5 < 1" in scores[2].pruned and "not simulated" in scores[2].pruned
+    assert scores[1].value == scores[2].value == 100 * (2.0 + 100)
+    assert scores[0].value < scores[1].value
+    request = SimpleNamespace(spec=built.spec, torque_headroom=0.1, monte_carlo=1)
+    result = SimpleNamespace(task=SimpleNamespace(request=request), trials=3,
+                             scores=[s.to_dict() for s in scores],
+                             best=SimpleNamespace(score=scores[0].to_dict(), number=0))
+    reasons = unsettled_reasons(result)
+    assert any("2 of 3 trials were refused before simulating" in r and "0.5 < 1" in r
+               for r in reasons)
