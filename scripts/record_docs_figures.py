@@ -80,6 +80,7 @@ ENTRIES: dict[str, Entry] = {
     "monte_carlo_tuned_panda": _experiment("monte_carlo_tuned_panda",
                                            ("examples/presets/panda_16bit.toml",)),
     "monte_carlo_two_link": _experiment("monte_carlo_two_link"),
+    "survey_arms": Entry("python scripts/survey_arms.py --workers 2", ("scripts/survey_arms.py",)),
 }
 BENCH_COMMAND = "oft bench --json {out}/bench.json"
 

@@ -2,7 +2,8 @@
 """Every arm that `oft robots` lists, run as ``oft run --robot NAME`` would run it: default
 (margin-sized) gains, the ``home`` trajectory, θ̂(0) = 0.8 θ, 20 s, by default sampled at
 1 kHz on a 16-bit encoder. Prints one row per arm (status, final error, settling time, time
-clipped) and a count; an arm that ``oft run`` refuses is listed with the reason.
+clipped, the sampled loop's bounds g* and g*_Γ of the gains used, docs/theory.md §8) and a
+count; an arm that ``oft run`` refuses is listed with the reason.
 
     python scripts/survey_arms.py [--workers 2] [--continuous] [--duration 20]
                                   [--sample-rate 1000] [--encoder-counts 65536] [ROBOT …]
@@ -27,38 +28,42 @@ def survey_row(name: str, duration: float, sample_rate: float | None,
     """One arm's run as a row: name, status ('ok', 'diverged', 'refused'), final error (rad),
     settling time (s or None), clipped fraction, wall time (s), and the message."""
     from oft_control.errors import OftError
-    from oft_control.experiments.run_spec import RunSpec, run
+    from oft_control.experiments.run_spec import RunSpec, build_run, simulate_built
     from oft_control.simulation import SensorModel
+    from oft_control.tuning.objective import StabilityCheck
 
     sensor = SensorModel(sample_rate_hz=sample_rate,
                          encoder_counts_per_rev=encoder_counts if sample_rate else None)
     start = time.perf_counter()
     try:
-        result = run(RunSpec(robot=name, duration=duration, sensor=sensor))
+        built = build_run(RunSpec(robot=name, duration=duration, sensor=sensor))
+        result = simulate_built(built)
     except OftError as exc:
         return {"robot": name, "status": "refused", "message": str(exc),
                 "wall_s": time.perf_counter() - start}
     m = result.metrics()
+    bounds = StabilityCheck(built).factors(built.controller.gains)
     return {"robot": name, "status": m["status"], "final": m["final_error_rad"],
             "settle": m["settling_time_s"], "clipped": m["saturated_fraction"],
-            "t_end": float(result.t[-1]), "message": m["message"],
+            "t_end": float(result.t[-1]), "message": m["message"], "bounds": bounds,
             "wall_s": time.perf_counter() - start}
 
 
 def format_table(rows: list[dict]) -> str:
     """A Markdown table of the rows and a count of diverged and settled arms."""
-    lines = ["| arm | status | final error (rad) | settling (s) | clipped | wall (s) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| arm | status | final error (rad) | settling (s) | clipped | g*, g*_Γ | wall (s) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"] == "refused":
-            reason = re.sub(r"/\S*/site-packages/", "…/", r["message"]).replace("|", "/")[:90]
-            lines.append(f"| {r['robot']} | refused: {reason} | | | | "
+            reason = re.sub(r"\S*/(\w+\.urdf)", r"\1", r["message"]).replace("|", "/")[:90]
+            lines.append(f"| {r['robot']} | refused: {reason} | | | | | "
                          f"{r['wall_s']:.0f} |")
             continue
         status = r["status"] if r["status"] == "ok" else f"{r['status']} at {r['t_end']:.2f} s"
         settle = "not settled" if r["settle"] is None else f"{r['settle']:.2f}"
+        bounds = ", ".join(f"{v:.3g}" for v in r["bounds"].values()) or "—"
         lines.append(f"| {r['robot']} | {status} | {r['final']:.2e} | {settle} | "
-                     f"{100 * r['clipped']:.2f} % | {r['wall_s']:.0f} |")
+                     f"{100 * r['clipped']:.2f} % | {bounds} | {r['wall_s']:.0f} |")
     ran = [r for r in rows if r["status"] != "refused"]
     diverged = [r["robot"] for r in ran if r["status"] != "ok"]
     settled = [r for r in ran if r["status"] == "ok" and r["settle"] is not None
