@@ -268,13 +268,13 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
                                                                         inv_lag]) * t_s
         phi = expm(block)
         ad, bd = phi[:3 * n, :3 * n], phi[:3 * n, 3 * n:]
-    integral = k_adapt is not None and xi is not None
-    if integral:
+    basis = np.zeros((n, 0))
+    if k_adapt is not None and xi is not None:
         # w stays in the range of K_Γ = range(Y_d): its coordinates r in an orthonormal basis
         # U of that range (directions Y_d cannot move are no state: they would stay at 1)
         vals, vecs = np.linalg.eigh(0.5 * (k_adapt + k_adapt.T))
         basis = vecs[:, vals > 1e-12 * max(float(vals.max()), 1e-300)]
-    rank = basis.shape[1] if integral else 0
+    rank = basis.shape[1]
     size = (n_p + 1 + d) * n + rank
     i_x, i_w = n_p * n, (n_p + 1 + d) * n
     y = np.zeros((n, size))                      # the measured error: q̃_k, or slot d of the line
@@ -284,7 +284,7 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
     u = (kd * b_f + ks * sigma)[:, None] * y + kd[:, None] * x_rows
     if k_adapt is not None:
         u = u + k_adapt @ y
-    if integral:
+    if rank:
         u[:, i_w:] = basis
     m = np.zeros((size, size))
     m[:n_p * n, :n_p * n] = ad
@@ -294,7 +294,7 @@ def arm_loop_matrix(m_inv: np.ndarray, k_damping, k_stiffness, sigma: float, fil
     for j in range(d):                            # slot 1 ← q̃_k, slot j+1 ← slot j
         src = np.arange(n) if j == 0 else i_x + j * n + np.arange(n)
         m[i_x + (j + 1) * n + np.arange(n), src] = 1.0
-    if integral:
+    if rank and k_adapt is not None and xi is not None:
         # ∫ϑ over the period with y_k held: ϑ(t) = e^{−At}(x_c + B y_k), so (1 − a)/A (x_c + B y)
         theta_integral = ((1.0 - decay) / a_f)[:, None] * (x_rows + b_f[:, None] * y)
         m[i_w:] = -float(xi) * basis.T @ k_adapt @ (theta_integral - sigma * t_s * y)
@@ -384,11 +384,13 @@ def adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates
         g = _bisect_factor(functools.partial(stable, k=int(k)), upper, tolerance)
         if g < best:
             best, where = g, int(k)
+    regressor = postures.regressor
+    assert regressor is not None                  # k_adapt is None without one
     sub = ArmPostures(postures.times[where:where + 1], m_inv[where:where + 1],
-                      postures.regressor[where:where + 1])
-    _, _, joint, param = sub.fastest_mode(weight, gains.adaptation_gain)
-    return LoopBound(float(best), float(postures.times[where]), param,
-                     float(param.sum()))
+                      regressor[where:where + 1])
+    _, _, _, param = sub.fastest_mode(weight, gains.adaptation_gain)
+    share = np.zeros(regressor.shape[2]) if param is None else param
+    return LoopBound(float(best), float(postures.times[where]), share, float(share.sum()))
 
 
 def _bisect_factor(stable, upper: float, tolerance: float) -> float:
