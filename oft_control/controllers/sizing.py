@@ -297,6 +297,30 @@ def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_n
     return bound
 
 
+def warn_adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, parameter_names,
+                          source: str = "the gains"):
+    """The adaptive law's `LoopBound` (`stability.adaptation_bound`, docs/theory.md §8) of
+    validated OFT gains along `postures` (with the controller's regressor), checked before a
+    sampled run: a logged warning when g*_Γ < 1 — the linearised loop with the whole adaptive
+    law is unstable (the arms measured so diverged or did not settle) — naming the parameters
+    that carry its fastest mode and what to change."""
+    bound = adaptation_bound(gains, postures, loop)
+    if bound.factor >= 1.0:
+        return bound
+    share = bound.participation
+    top = [int(k) for k in np.argsort(share)[::-1][:3] if share[k] >= 0.05]
+    names = ", ".join(f"{parameter_names[k]} ({100 * share[k]:.0f} %)" for k in top)
+    log.warning("%s: the adaptive law's loop sampled at %g Hz is unstable (docs/theory.md §8): "
+                "it is stable up to %.3g× these Γ, and its fastest mode, at the posture of t = "
+                "%.2f s, is carried by the parameters %s. Lower Γ (--gain adaptation_gain=…; "
+                "all Γ × %.2g keep the margin %g), sample faster (--sample-rate), or re-tune at "
+                "this rate (oft tune … --sample-rate %g)", source, 1.0 / loop.period,
+                bound.factor, bound.time, names or "(none above 5 %)",
+                bound.factor / GainSizing.adaptation_margin, GainSizing.adaptation_margin,
+                1.0 / loop.period)
+    return bound
+
+
 def required_sample_rate(gains, postures: ArmPostures, loop: SampledLoop,
                          margin: float) -> float:
     """The lowest sample rate, Hz, at which these gains keep the gain margin `margin` (the

@@ -139,7 +139,8 @@ class StabilityCheck:
     """The sampled loop's bounds of a candidate's gains on a built run, before simulating
     (docs/theory.md §8): g* of the feedback (`experiments.run_spec.sampled_stability_factor`)
     and g*_Γ of the loop with the whole adaptive law (`controllers.stability.adaptation_bound`,
-    the controller's regressor along the run's postures, computed once). Empty in continuous
+    the model's regressor along the run's postures, computed once; the friction columns are
+    not covered, `experiments.run_spec.adaptation_gains_of_model`). Empty in continuous
     time."""
 
     def __init__(self, built) -> None:
@@ -152,18 +153,18 @@ class StabilityCheck:
         if self.built.postures is None:
             return {}
         from ..controllers.stability import SampledLoop, adaptation_bound
-        from ..experiments.run_spec import sampled_stability_factor
+        from ..experiments.run_spec import (adaptation_gains_of_model,
+                                            model_adaptation_postures, sampled_stability_factor)
 
         built = self.built
         if self._postures is None:
-            self._postures = built.postures.with_regressor(built.setup.regressor,
-                                                           built.trajectory)
+            self._postures = model_adaptation_postures(built)
         loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
         feedback = sampled_stability_factor(built, gains)
         if feedback < 1.0:             # the feedback alone is unstable: g*_Γ would be 0
             return {"g*": feedback}
-        valid = gains.validated(built.robot.nv, built.setup.regressor.num_parameters)
-        return {"g*": feedback, "g*_Γ": adaptation_bound(valid, self._postures, loop).factor}
+        model = adaptation_gains_of_model(built, gains)
+        return {"g*": feedback, "g*_Γ": adaptation_bound(model, self._postures, loop).factor}
 
     def refusal(self, factors: dict[str, float]) -> str | None:
         """Why gains with these `factors` are refused (None: they are not)."""

@@ -283,3 +283,40 @@ def test_sampled_sizing_lowers_gamma_into_the_adaptive_bound():
     default = margin_sized_gains(limit, peak, inertia, theta, GainSizing(), loop, postures)
     np.testing.assert_array_equal(default.adaptation_gain, margin_sized_gains(
         limit, peak, inertia, theta, GainSizing(), loop, built.postures).adaptation_gain)
+
+
+def test_a_gamma_beyond_the_adaptive_bound_is_warned_about_before_the_run(caplog):
+    """Two-link arm at 1 kHz, `recommended` gains with Γ given as 2 g*_Γ times the preset's
+    (g*_Γ = 0.5): a warning before simulating names the adaptive law's loop, the bound, the
+    parameters of its fastest mode and what to change; at 0.5 g*_Γ (g*_Γ = 2) none."""
+    from oft_control.controllers.stability import adaptation_bound
+
+    spec = RunSpec(duration=2.0, sensor=SensorModel(sample_rate_hz=1000.0))
+    built = build_run(spec)
+    gamma = np.asarray(built.controller.gains.adaptation_gain, float)
+    postures = built.postures.with_regressor(built.setup.regressor, built.trajectory)
+    g_star = adaptation_bound(built.controller.gains, postures, SampledLoop(1e-3)).factor
+    with caplog.at_level(logging.WARNING):
+        build_run(replace(spec, gains={"adaptation_gain": list(0.5 * g_star * gamma)}))
+    assert "adaptive law" not in caplog.text
+    with caplog.at_level(logging.WARNING):
+        build_run(replace(spec, gains={"adaptation_gain": list(2 * g_star * gamma)}))
+    text = caplog.text
+    for part in ("adaptive law's loop sampled at 1000 Hz is unstable", "stable up to 0.5×",
+                 "carried by the parameters", "--gain adaptation_gain=", "oft tune"):
+        assert part in text
+
+
+def test_the_adaptive_bound_reads_the_models_columns_only():
+    """With --adapt-friction viscous on the two-link arm, Γ has 5 + 2 entries; the adaptive
+    law's bound reads the model's 5 (the same values) on the model's regressor."""
+    from oft_control.experiments.run_spec import (adaptation_gains_of_model,
+                                                  model_adaptation_postures)
+
+    built = build_run(RunSpec(duration=1.0, sensor=SensorModel(sample_rate_hz=1000.0),
+                              adapt_friction="viscous"))
+    full = np.asarray(built.controller.gains.adaptation_gain, float)
+    assert full.size == 7
+    model = adaptation_gains_of_model(built, built.controller.gains)
+    np.testing.assert_array_equal(model.adaptation_gain, full[:5])
+    assert model_adaptation_postures(built).regressor.shape[2] == 5
