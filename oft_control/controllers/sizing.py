@@ -35,8 +35,9 @@ class GainSizing:
             (docs/theory.md §8): when the controller is sampled, the gains are lowered (the
             joints of the fastest mode first) until the whole arm's linearised sampled loop
             stays stable with every K_ϑ,i, K_σ,i multiplied by g_m, on every posture the
-            trajectory visits. 4 leaves room for what the bound leaves out (the adaptation's
-            own stiffness Y_d Γ Y_dᵀ); `check_sampled_gains` warns below `WARN_MARGIN`.
+            trajectory visits. 4 leaves room for what the bound leaves out (quantization, the
+            tanh's, the posture's motion; the adaptive law has its own margin below);
+            `check_sampled_gains` warns below `WARN_MARGIN`.
         adaptation_margin: gain margin g_Γ ≥ 1 on Γ alone the sizing keeps in the sampled loop
             with the whole adaptive law (docs/theory.md §8): when the controller is sampled and
             the postures carry the regressor, the Γ_k of the parameters that carry the fastest
@@ -300,7 +301,7 @@ def check_sampled_gains(gains, postures: ArmPostures, loop: SampledLoop, joint_n
 def warn_adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, parameter_names,
                           source: str = "the gains"):
     """The adaptive law's `LoopBound` (`stability.adaptation_bound`, docs/theory.md §8) of
-    validated OFT gains along `postures` (with the controller's regressor), checked before a
+    validated OFT gains along `postures` (with the model's regressor), checked before a
     sampled run: a logged warning when g*_Γ < 1 — the linearised loop with the whole adaptive
     law is unstable (the arms measured so diverged or did not settle) — naming the parameters
     that carry its fastest mode and what to change."""

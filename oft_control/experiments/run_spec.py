@@ -15,9 +15,7 @@ import numpy as np
 from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, build_controller,
                           controller_class, load_preset_file, preset_gains)
 from ..controllers.base import Controller
-from ..controllers.gains import OFTGains
-from ..controllers.sizing import (GainSizing, check_sampled_gains, margin_sized_gains,
-                                  warn_adaptation_bound)
+from ..controllers.sizing import GainSizing, margin_sized_gains
 from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
@@ -34,6 +32,8 @@ from ..simulation import PinocchioPlant, SimulationOptions
 from ..model.engines import engine_named
 from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
+from .sampled_bounds import (adaptation_gains_of_model, check_sampled_run,  # noqa: F401
+                             model_adaptation_postures, sampled_stability_factor)
 from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
                          home_trajectory, paper_trajectory)
 
@@ -195,64 +195,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
     warn_broken_conditions(getattr(controller, "gains", None), spec)
     built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                      options, peak, setup, plant, postures)
-    check_sampled_run(built, controller, _gain_source(spec, robot))
+    check_sampled_run(built, controller, _gain_source(spec, robot),
+                      sized=not spec.gains and spec.preset_file is None and not _is_two_link(robot))
     return built
-
-
-def sampled_stability_factor(built: BuiltRun, gains) -> float:
-    """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
-    run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
-    `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
-    refuse candidates before simulating them."""
-    if built.postures is None:
-        return float("inf")
-    from ..controllers.stability import arm_stability_bound
-
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
-    n, p = built.robot.nv, built.setup.regressor.num_parameters
-    return arm_stability_bound(gains.validated(n, p), built.postures, loop).factor
-
-
-def model_adaptation_postures(built: BuiltRun) -> ArmPostures | None:
-    """The run's postures with the model's regressor Y_d along them (None in continuous time):
-    what the adaptive law's sampled bound reads (`adaptation_gains_of_model`)."""
-    if built.postures is None:
-        return None
-    return built.postures.with_regressor(built.regressor, built.trajectory)
-
-
-def adaptation_gains_of_model(built: BuiltRun, gains) -> OFTGains:
-    """Validated OFT gains with Γ cut to the model's parameters: the adaptive law's sampled
-    bound covers those columns only (docs/theory.md §8; the friction columns' Y_d, e.g.
-    tanh(q̇_d/ε), is far from frozen over a period)."""
-    p = built.regressor.num_parameters
-    valid = gains.validated(built.robot.nv, built.setup.regressor.num_parameters)
-    gamma = np.broadcast_to(np.atleast_1d(np.asarray(valid.adaptation_gain, float)),
-                            (built.setup.regressor.num_parameters,))
-    return replace(valid, adaptation_gain=np.array(gamma[:p]))
-
-
-def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> None:
-    """Check the OFT gains of `controller` against the sampled loop's bound of `built`
-    (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing
-    in continuous time or for a law without OFT gains. `source` names the gains' origin."""
-    if built.postures is None or not isinstance(controller.gains, OFTGains):
-        return
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
-    check_sampled_gains(controller.gains, built.postures, loop, built.robot.joint_names,
-                        source=source)
-    from ..controllers.adaptive_oft import AdaptiveOFT
-
-    if isinstance(controller, AdaptiveOFT) and not _sized_within_bound(built.spec, built.robot):
-        warn_adaptation_bound(adaptation_gains_of_model(built, controller.gains),
-                              model_adaptation_postures(built), loop,
-                              built.regressor.parameter_names, source=source)
-
-
-def _sized_within_bound(spec: RunSpec, robot: Robot) -> bool:
-    """True when a run's OFT gains are the margin-sized ones (the model's Γ within the adaptive
-    law's bound by construction, `GainSizing.adaptation_margin`): none given, no preset."""
-    return not spec.gains and spec.preset_file is None and not _is_two_link(robot)
 
 
 def _gain_source(spec: RunSpec, robot: Robot) -> str:

@@ -137,11 +137,10 @@ def refused_score(reason: str, factor: float, duration: float) -> Score:
 
 class StabilityCheck:
     """The sampled loop's bounds of a candidate's gains on a built run, before simulating
-    (docs/theory.md §8): g* of the feedback (`experiments.run_spec.sampled_stability_factor`)
-    and g*_Γ of the loop with the whole adaptive law (`controllers.stability.adaptation_bound`,
-    the model's regressor along the run's postures, computed once; the friction columns are
-    not covered, `experiments.run_spec.adaptation_gains_of_model`). Empty in continuous
-    time."""
+    (docs/theory.md §8, `experiments.sampled_bounds`): g* of the feedback and g*_Γ of the
+    loop with the whole adaptive law (`controllers.stability.adaptation_bound`, the model's
+    regressor along the run's postures, computed once; the friction columns are not
+    covered). Empty in continuous time."""
 
     def __init__(self, built) -> None:
         self.built = built
@@ -153,8 +152,9 @@ class StabilityCheck:
         if self.built.postures is None:
             return {}
         from ..controllers.stability import SampledLoop, adaptation_bound
-        from ..experiments.run_spec import (adaptation_gains_of_model,
-                                            model_adaptation_postures, sampled_stability_factor)
+        from ..experiments.sampled_bounds import (adaptation_gains_of_model,
+                                                  model_adaptation_postures,
+                                                  sampled_stability_factor)
 
         built = self.built
         if self._postures is None:
