@@ -384,3 +384,29 @@ def test_a_study_of_an_earlier_version_is_refused_not_mixed(tmp_path, no_simulat
         study.set_user_attr("fingerprint", old)
     with pytest.raises(ConfigError, match="made by an earlier oft_control"):
         run_study(task, progress=False)
+
+
+def test_a_search_refused_by_the_stability_bound_says_so(tmp_path, capsys, monkeypatch):
+    """Sampled at 1 kHz with every candidate's bound stubbed to g* = 0.7: nothing is
+    simulated, each trial records "stability bound g* = 0.7 < 1" (user attr and score), and
+    the failed tune counts them under "the stability bound", exits 1 and writes nothing."""
+    import optuna
+
+    monkeypatch.setattr(objective.StabilityCheck, "factors", lambda self, gains: {"g*": 0.7})
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("a refused candidate was simulated")
+    monkeypatch.setattr(objective, "_member_batch", no_simulation)
+    study_dir = tmp_path / "p.study"
+    code = main([*TINY, "--sample-rate", "1000", "--out", str(tmp_path / "p.toml")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "the stability bound: 2 of 2 trials were refused before simulating" in err
+    assert "lowest bound 0.7 < 1" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.study"]
+    with study_folder.hold(study_dir):
+        trials = optuna.load_study(study_name=study_folder.STUDY_NAME,
+                                   storage=study_folder.storage(study_dir)).get_trials()
+    assert [t.user_attrs["pruned"].startswith("stability bound g* = 0.7 < 1") for t in trials] \
+        == [True, True]
+    assert all(t.user_attrs["score"]["pruned"] == t.user_attrs["pruned"] for t in trials)
