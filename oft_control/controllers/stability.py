@@ -368,6 +368,9 @@ def adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates
     k_adapt = postures.adaptation_stiffness(gains.adaptation_gain)
     if k_adapt is None:
         return LoopBound(float(upper), 0.0, np.zeros(0), 0.0)
+    if not np.all(np.isfinite(k_adapt)):          # Γ so large that Y_d Γ Y_dᵀ overflows
+        p = 0 if postures.regressor is None else postures.regressor.shape[2]
+        return LoopBound(0.0, float(postures.times[0]), np.zeros(p), 1.0)
     kd, ks = np.asarray(gains.k_damping, float), np.asarray(gains.k_stiffness, float)
     sigma, a_f, b_f = float(gains.sigma), gains.filter_pole, gains.filter_gain
     weight = kd * np.asarray(b_f, float) + ks * sigma
