@@ -16,8 +16,7 @@ import numpy as np
 from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, build_controller,
                           controller_class, load_preset_file, preset_gains)
 from ..controllers.base import Controller
-from ..controllers.gains import OFTGains
-from ..controllers.sizing import GainSizing, check_sampled_gains, margin_sized_gains
+from ..controllers.sizing import GainSizing, margin_sized_gains
 from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
 from ..controllers.feasibility import check_feasibility
@@ -33,6 +32,8 @@ from ..model.engines import engine_named
 from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
 from .settings import RunSpec, options_settings
+from .sampled_bounds import (adaptation_gains_of_model, check_sampled_run,  # noqa: F401
+                             model_adaptation_postures, sampled_stability_factor)
 from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
                          home_trajectory, paper_trajectory)
 
@@ -108,7 +109,8 @@ def build_run(spec: RunSpec) -> BuiltRun:
     warn_broken_conditions(getattr(controller, "gains", None), spec)
     built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
                      options, peak, setup, plant, postures)
-    check_sampled_run(built, controller, _gain_source(spec, robot))
+    check_sampled_run(built, controller, _gain_source(spec, robot),
+                      sized=not spec.gains and spec.preset_file is None and not _is_two_link(robot))
     return built
 
 
@@ -118,31 +120,6 @@ def simulation_options(spec: RunSpec, num_joints: int) -> SimulationOptions:
     spec: `build_run` and the experiments' early checks call it."""
     values = {s.name: getattr(spec, s.name) for s in options_settings()}
     return SimulationOptions(**values).validated(num_joints)
-
-
-def sampled_stability_factor(built: BuiltRun, gains) -> float:
-    """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
-    run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
-    `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
-    refuse candidates before simulating them."""
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
-    if built.postures is None or loop is None:
-        return float("inf")
-    from ..controllers.stability import arm_stability_bound
-
-    n, p = built.robot.nv, built.setup.regressor.num_parameters
-    return arm_stability_bound(gains.validated(n, p), built.postures, loop).factor
-
-
-def check_sampled_run(built: BuiltRun, controller: Controller, source: str) -> None:
-    """Check the OFT gains of `controller` against the sampled loop's bound of `built`
-    (`sizing.check_sampled_gains`: refused when unstable, a warning below the margin); nothing
-    in continuous time or for a law without OFT gains. `source` names the gains' origin."""
-    gains = getattr(controller, "gains", None)
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
-    if built.postures is None or loop is None or not isinstance(gains, OFTGains):
-        return
-    check_sampled_gains(gains, built.postures, loop, built.robot.joint_names, source=source)
 
 
 def _gain_source(spec: RunSpec, robot: Robot) -> str:
@@ -289,6 +266,8 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
         gains = preset_file_gains(spec, robot, regressor)
     elif gains is None:
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
+        if postures is not None:       # Γ sized within the adaptive loop's bound as well
+            postures = postures.with_regressor(regressor, trajectory)
         gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
                                    loop=loop, postures=postures)
     return regressor, gains, theta
