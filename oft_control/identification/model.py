@@ -14,6 +14,7 @@ into that base parameter instead of making the regressor rank-deficient.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -139,7 +140,7 @@ class IdentificationModel:
         terms = [b for b in ("viscous", "coulomb") if b in self.blocks]
         if not terms:
             return None
-        coeffs = {b: np.maximum(theta[self.block(b)], 0.0) for b in terms}
+        coeffs: dict[str, Any] = {b: np.maximum(theta[self.block(b)], 0.0) for b in terms}
         if "coulomb" in terms:
             coeffs["smoothing"] = self.coulomb_smoothing
         return JointFriction("+".join(terms), **coeffs)

@@ -48,9 +48,10 @@ def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
     root = tree.getroot()
     joints = {j.get("name"): j for j in root.iter("joint")}
     links = {link.get("name"): link for link in root.iter("link")}
-    children = {}
+    children: dict[str, list[tuple[str | None, str]]] = {}   # parent → (joint, child link)
     for j in joints.values():
-        children.setdefault(j.find("parent").get("link"), []).append(j)
+        children.setdefault(_joint_link(j, "parent", robot.urdf_path), []).append(
+            (j.get("name"), _joint_link(j, "child", robot.urdf_path)))
     for name in robot.locked_joints:
         joints[name].set("type", "fixed")
         for tag in ("limit", "axis", "mimic", "dynamics", "safety_controller", "calibration"):
@@ -58,9 +59,10 @@ def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
                 joints[name].remove(element)
     moving = set(robot.joint_names)
     for k, name in enumerate(robot.joint_names):
-        link = links[joints[name].find("child").get("link")]
+        child = _joint_link(joints[name], "child", robot.urdf_path)
+        link = links[child]
         _set_inertial(link, pin.Inertia.FromDynamicParameters(parameters[10 * k:10 * k + 10]))
-        for welded in _welded_links(link.get("name"), children, moving):
+        for welded in _welded_links(child, children, moving):
             for element in links[welded].findall("inertial"):
                 links[welded].remove(element)
     search = package_search_dirs(Path(robot.urdf_path), tuple(robot.package_dirs))
@@ -71,13 +73,25 @@ def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
     return ElementTree.tostring(root, encoding="unicode")
 
 
-def _welded_links(link: str, children: dict, moving: set) -> list[str]:
-    """Links below `link` through non-moving joints only (merged into its body)."""
+def _joint_link(joint, tag: str, path) -> str:
+    """The link named by a URDF joint's <parent> or <child> element (`path`: the file)."""
+    element = joint.find(tag)
+    link = None if element is None else element.get("link")
+    if link is None:
+        raise ConfigError(f"{path}: URDF joint {joint.get('name')!r} has no "
+                          f"<{tag} link=\"…\"/>; every joint names its parent and child link",
+                          where=str(path), value=joint.get("name"))
+    return link
+
+
+def _welded_links(link: str, children: dict[str, list[tuple[str | None, str]]],
+                  moving: set[str]) -> list[str]:
+    """Links below `link` through non-moving joints only (merged into its body); `children`
+    maps a link to its (joint name, child link) pairs."""
     out, stack = [], [link]
     while stack:
-        for j in children.get(stack.pop(), []):
-            if j.get("name") not in moving:
-                child = j.find("child").get("link")
+        for joint, child in children.get(stack.pop(), []):
+            if joint not in moving:
                 out.append(child)
                 stack.append(child)
     return out
@@ -114,7 +128,7 @@ def plant_table(urdf: str | None, friction, armature) -> str:
         for c in COEFFICIENTS.values():                   # [plant] keys of the table
             value = _one_if_shared(c, getattr(friction, c.name))
             if value is not None:
-                lines.append(f"{c.key} = " + (f"{value:.6g}" if np.isscalar(value)
+                lines.append(f"{c.key} = " + (f"{value:.6g}" if isinstance(value, float)
                                               else _toml_list(value)))
     if armature is not None:
         lines.append(f"armature = {_toml_list(armature)}")
@@ -137,7 +151,7 @@ def run_options(urdf: str | None, friction, armature) -> str:
     return " ".join(parts)
 
 
-def _one_if_shared(coefficient, value):
+def _one_if_shared(coefficient, value: np.ndarray | None) -> float | np.ndarray | None:
     """One number for a coefficient that may be shared (ε) when every joint has the same."""
     if value is None or not coefficient.shared:
         return value

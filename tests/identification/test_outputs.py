@@ -12,8 +12,9 @@ import pytest
 
 from oft_control.errors import ConfigError
 from oft_control.experiments.run_spec import RunSpec, build_run
-from oft_control.identification.outputs import (plant_table, run_options,
-                                                write_identified_urdf, write_theta0_file)
+from oft_control.identification.outputs import (identified_urdf_text, plant_table,
+                                                run_options, write_identified_urdf,
+                                                write_theta0_file)
 from oft_control.model.catalog import load_robot
 
 from .conftest import FRICTION
@@ -34,6 +35,19 @@ def test_two_link_urdf_round_trip(tmp_path):
     np.testing.assert_allclose(back.standard_parameters(), pi, atol=1e-9)
     with pytest.raises(ConfigError, match="exists"):
         write_identified_urdf(path, robot, pi)
+
+
+def test_urdf_joint_without_child_link_is_a_config_error(tmp_path):
+    """A joint of the robot's file that lost its <child link> (file edited after loading):
+    a ConfigError naming the file, the joint and the element, not an AttributeError."""
+    path = tmp_path / "arm.urdf"
+    text = load_robot("two_link").urdf_path.read_text()
+    path.write_text(text)
+    robot = load_robot(str(path))
+    assert text.count('<child link="link1"/>') == 1
+    path.write_text(text.replace('<child link="link1"/>', ""))
+    with pytest.raises(ConfigError, match=r"arm\.urdf: URDF joint 'joint1' has no <child link"):
+        identified_urdf_text(robot, robot.standard_parameters())
 
 
 def test_panda_urdf_round_trip_with_welded_and_locked_links(tmp_path):
