@@ -35,10 +35,15 @@ from __future__ import annotations
 import copy
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ConfigError, OftError, UsageError, format_vector
+
+if TYPE_CHECKING:
+    from ..simulation.sensor import MeasurementNoise
+    from .run_spec import BuiltRun
 
 log = logging.getLogger(__name__)
 
@@ -78,10 +83,10 @@ class OnlineSnapshot:
 
     work: np.ndarray
     next_sample: int | None
-    start: int | None
+    start: int
     out: np.ndarray
     flags: tuple[int, int]
-    noise: object
+    noise: MeasurementNoise | None
 
 
 class OnlineController:
@@ -110,9 +115,6 @@ class OnlineController:
                  missed: str = "refuse", reading_margin: float = 0.1) -> None:
         from ..simulation import kernels
         from ..simulation.options import MAX_RUN_BYTES
-        if kernels.sample_step() is None:
-            raise ConfigError("the online controller runs the compiled law: numba is not "
-                              "installed (pip install numba)")
         if controller.kernel_parameters() is None:
             raise ConfigError(f"controller {controller.name!r} has no compiled law; the online "
                               f"controller runs adaptive_oft or oft_fixed_model",
@@ -150,7 +152,7 @@ class OnlineController:
             else (np.asarray(position_limits[0], float), np.asarray(position_limits[1], float))
         noisy = self.emulate_sensor and sensor.noise_std_rad > 0
         self._chunk = 1024 if noisy else 1
-        self._noise = None
+        self._noise: MeasurementNoise | None = None
         rows = 1
         if reference == "precomputed":
             horizon = options.duration if horizon is None else float(horizon)
@@ -181,10 +183,10 @@ class OnlineController:
         self._bounds[:] = np.concatenate([lo - reading_margin, hi + reading_margin])
         self._ob, self._oo = view["o_bounds"], view["o_out"]
         self._flags = self._missed = 0
-        self._next: int | None = None
-        self._start: int | None = None
+        self._next: int | None = None                # None until `reset`
+        self._start = 0                              # the sample of the last `reset`
         self._dummy = np.zeros(self.n)
-        self.built = None
+        self.built: BuiltRun | None = None
         """The `BuiltRun` of `from_spec` (robot, spec: what a recorder writes), else None."""
 
     @classmethod
@@ -256,7 +258,8 @@ class OnlineController:
         from ..controllers.base import ReferenceSample
         r = self._ref[row]
         n, np_ = self.n, self.n * self.p
-        ref0 = ReferenceSample(np.asarray(t0, float), r[:n], None, None, None,
+        s = self.trajectory.evaluate(np.array([2 * self.per_sample * j0 * self.spacing]))
+        ref0 = ReferenceSample(np.asarray(t0, float), r[:n], s.qd[0], s.qdd[0], s.qddd[0],
                                r[n:n + np_].reshape(self.n, self.p))
         self._z[:] = np.asarray(self.controller.initial_state(ref0, reading), float)
         self._qm[:] = reading
@@ -271,7 +274,7 @@ class OnlineController:
             raise UsageError("step() before reset(t0, q0)")
         if self._flags & DIVERGED:
             raise TickError("the controller state is no longer finite; reset() it")
-        j = self._tick_index(t)
+        j = self._tick_index(t, self._next)
         missed = j - self._next
         if missed:
             for k in range(self._next, j):
@@ -294,15 +297,15 @@ class OnlineController:
                                  self._oo)
         self._next = j + 1
 
-    def _tick_index(self, t: float) -> int:
-        """The sample index of tick t: the next one, or (``missed="hold"``) a later one."""
+    def _tick_index(self, t: float, next_sample: int) -> int:
+        """The sample index of tick t: `next_sample`, or (``missed="hold"``) a later one."""
         t = float(t)
-        expect = self._next * self.sample_period
+        expect = next_sample * self.sample_period
         k = round((t - expect) / self.sample_period) if np.isfinite(t) else None
-        if k is not None and abs(t - (self._next + k) * self.sample_period) \
+        if k is not None and abs(t - (next_sample + k) * self.sample_period) \
                 <= self.clock_tolerance:
             if k == 0 or (k > 0 and self.missed_policy == "hold"):
-                return self._next + k
+                return next_sample + k
         what = ("a late tick: " + f"{k} sample(s) after the next one (missed='hold' runs "
                 f"them with the reading held)" if k is not None and k > 0 else
                 "not the next sample instant")
