@@ -2,7 +2,7 @@
 
 numba re-compiles a cached function only when *its own* source file changes (it stamps the
 file's time and size), not when a compiled function it calls, defined in another file, changes:
-the kernel of `simulation/kernels.py` would go on running the friction law of an older
+the kernel of `simulation/kernels/` would go on running the friction law of an older
 `model/friction.py` — a silently wrong answer after an upgrade or an edit. `drop_stale` keys the
 cache of every file that holds compiled code on one digest of all of them: when any of them
 changed, the cached machine code of those files is removed before anything is loaded, and the
@@ -17,8 +17,13 @@ import os
 import types
 from pathlib import Path
 
-COMPILED_SOURCES = ("model/friction_terms.py", "model/friction.py", "simulation/kernels.py")
-"""Files of the package (relative to it) whose functions numba compiles and caches."""
+COMPILED_SOURCES = ("model/friction_terms.py", "model/friction.py",
+                    "simulation/kernels/layout.py", "simulation/kernels/law.py",
+                    "simulation/kernels/observe.py", "simulation/kernels/steps.py",
+                    "simulation/kernels/sample.py", "results/accumulators.py",
+                    "results/metrics.py")
+"""Files of the package (relative to it) whose functions numba compiles and caches, and
+`results/metrics.py`, whose accumulator columns the compiled code bakes in."""
 
 _MARKER = ".oft-sources.sha256"
 

@@ -218,11 +218,10 @@ def test_metric_keys_live_in_the_metric_table():
 
 MAX_MODULE_LINES = 500
 """House rule: small modules. A module that grows past this is split by concept (keeping its
-import path with re-exports, as simulation/kernels.py and experiments/spec.py do)."""
+import path as a package of the same name, as simulation/kernels/ does)."""
 
 
-OVER_LIMIT_PENDING = {"bench.py": 545, "experiments/spec.py": 667, "model/urdf.py": 574,
-                      "simulation/kernels.py": 737}
+OVER_LIMIT_PENDING = {"bench.py": 545, "experiments/spec.py": 667, "model/urdf.py": 574}
 """Modules still over the limit, with their size when the rule came in (2026-12-17): their
 splits by concept were written on a branch while these files changed on others, and wait to
 be redone on today's code. A ratchet: none of them may grow, and none may be added."""

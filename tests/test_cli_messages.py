@@ -35,7 +35,7 @@ def test_a_cold_kernel_cache_is_detected(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert cache_is_cold()
     (tmp_path / "sub").mkdir()
-    (tmp_path / "sub" / "kernels._loop-420.py311.nbi").write_bytes(b"")
+    (tmp_path / "sub" / "steps._stage-420.py311.nbi").write_bytes(b"")
     assert not cache_is_cold()
 
 

@@ -4,8 +4,9 @@ numpy is imported inside the functions: the table (`METRICS`) is read by the com
 which starts without numpy.
 
 Both integration loops (numpy and compiled) and batches accumulate the same per-member
-figures while they run (`Accumulators`); a saved result computes them from its arrays with the
-same code (`compute_metrics`), and `metrics_from_accumulators` turns either into the summary.
+figures while they run, with one compiled per-sample function (`accumulators`); a saved result
+computes them from its arrays (`compute_metrics`, vectorised over time), and
+`metrics_from_accumulators` turns either into the summary.
 
 * final error: max over joints of |q̃| over the last `FINAL_WINDOW_S` seconds, rad;
 * settling time: the last time max_i |q̃_i| ≥ `SETTLE_TOLERANCE_RAD`; a run counts as settled
@@ -167,24 +168,6 @@ def window_starts(step_times: np.ndarray) -> tuple[int, int]:
     return final, int(after[0]) if after.size else t.size
 
 
-def accumulate(acc: np.ndarray, k: int, q_err: np.ndarray, tau_cmd: np.ndarray,
-               tau_applied: np.ndarray, limit: np.ndarray, k_final: int, k_after: int) -> None:
-    """Add sample k (arrays (B, n)) to the accumulator rows `acc` (B, 6 + 2n) in place."""
-    import numpy as np
-    n = q_err.shape[-1]
-    err = np.max(np.abs(q_err), axis=1)
-    acc[err >= SETTLE_TOLERANCE_RAD, LAST_ABOVE] = k
-    acc[:, SUM_SQ] += np.sum(q_err * q_err, axis=1)
-    if k >= k_final:
-        np.maximum(acc[:, FINAL], err, out=acc[:, FINAL])
-    if k >= k_after:
-        np.maximum(acc[:, AFTER], err, out=acc[:, AFTER])
-    acc[:, SATURATED] += np.any(np.abs(tau_cmd) > limit, axis=1)
-    acc[:, SAMPLES] += 1
-    np.maximum(acc[:, PEAK_CMD:PEAK_CMD + n], np.abs(tau_cmd), out=acc[:, PEAK_CMD:PEAK_CMD + n])
-    np.maximum(acc[:, PEAK_CMD + n:], np.abs(tau_applied), out=acc[:, PEAK_CMD + n:])
-
-
 def settling_time(last_above_time: float | None, end_time: float, ok: bool) -> float | None:
     """The settling time (s) from the last time the error was above the tolerance, or None.
 
@@ -233,8 +216,9 @@ def metrics_from_accumulators(acc: np.ndarray, times: np.ndarray, last: int, ok:
 
 def accumulate_series(q_err: np.ndarray, tau_cmd: np.ndarray, tau_applied: np.ndarray,
                       limit: np.ndarray, k_final: int, k_after: int) -> np.ndarray:
-    """The accumulator row of one member from whole series (T, n): equal to `accumulate`
-    called for k = 0 … T−1 (vectorised over time; a test holds the two together)."""
+    """The accumulator row of one member from whole series (T, n): equal to
+    `accumulators.accumulate` called for k = 0 … T−1 (vectorised over time; a test holds the
+    two together)."""
     import numpy as np
     n = q_err.shape[1]
     acc = new_accumulators(1, n)[0]

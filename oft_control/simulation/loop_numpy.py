@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..results.metrics import accumulate
+from ..results.accumulators import accumulate
 from .options import on_step_every
 from .plan import Plan, RawRun
 from .sensor import MeasurementNoise, quantize
@@ -125,7 +125,7 @@ class NumpyLoop:
         """Accumulate the metrics (batches) and log every `log_every`-th and the last step."""
         qm = self.held[0] if self.m else s.q
         if self.streaming:
-            accumulate(self.raw.stream, k, np.atleast_2d(self.plan.ref.q[2 * k] - s.q),
+            accumulate(self.raw.stream, k, self.plan.ref.q[2 * k], np.atleast_2d(s.q),
                        np.atleast_2d(tc), np.atleast_2d(tau_a), self.limit,
                        self.k_final, self.k_after)
         if self.keep_log and (k % self.plan.log_every == 0 or k == self.plan.steps):

@@ -4,14 +4,16 @@ series form used for saved results; the settling rule (docs/theory.md §9)."""
 import numpy as np
 import pytest
 
+from oft_control.results.accumulators import accumulate
 from oft_control.results.metrics import (FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
-                                         accumulate, accumulate_series, new_accumulators,
-                                         settling_time, window_starts)
+                                         accumulate_series, new_accumulators, settling_time,
+                                         window_starts)
 
 
 def test_per_sample_accumulation_equals_the_series_form(rng):
-    """Random errors and torques for 3 members over 500 samples: `accumulate` sample by sample
-    gives, member by member, exactly the row of `accumulate_series` (to 1e-12)."""
+    """Random errors and torques for 3 members over 500 samples: `accumulate` (the compiled
+    per-sample arithmetic of both loops) sample by sample gives, member by member, the row of
+    the vectorised `accumulate_series` (to 1e-12; q̃ = q_d − q with q_d = 0, q = −q̃)."""
     n, steps, members = 3, 500, 3
     t = np.linspace(0, 5.0, steps)
     err = rng.normal(0, 2e-3, (members, steps, n))
@@ -21,7 +23,8 @@ def test_per_sample_accumulation_equals_the_series_form(rng):
     k_final, k_after = window_starts(t)
     acc = new_accumulators(members, n)
     for k in range(steps):
-        accumulate(acc, k, err[:, k], tc[:, k], ta[:, k], limit, k_final, k_after)
+        accumulate(acc, k, np.zeros(n), -err[:, k], tc[:, k], ta[:, k], limit, k_final,
+                   k_after)
     for b in range(members):
         np.testing.assert_allclose(acc[b], accumulate_series(err[b], tc[b], ta[b], limit,
                                                              k_final, k_after), rtol=1e-12)
