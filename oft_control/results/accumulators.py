@@ -82,7 +82,7 @@ def accumulate(acc: np.ndarray, k: int, ref: np.ndarray, q: np.ndarray, tau_cmd:
     if not (acc.flags.c_contiguous and acc.dtype == np.float64):
         raise ValueError("accumulate: the accumulator rows must be a C-contiguous float64 "
                          "array (they are updated in place)")
-    rows = [np.ascontiguousarray(x, dtype=np.float64) for x in (q, tau_cmd, tau_applied)]
-    _accumulate_rows(acc, int(k), np.ascontiguousarray(ref, dtype=np.float64), *rows,
-                     np.ascontiguousarray(limit, dtype=np.float64), int(k_final), int(k_after),
-                     SETTLE_TOLERANCE_RAD)
+    q, tau_cmd, tau_applied, ref, limit = (np.ascontiguousarray(x, dtype=np.float64) for x in
+                                           (q, tau_cmd, tau_applied, ref, limit))
+    _accumulate_rows(acc, int(k), ref, q, tau_cmd, tau_applied, limit, int(k_final),
+                     int(k_after), SETTLE_TOLERANCE_RAD)

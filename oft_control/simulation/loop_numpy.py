@@ -18,7 +18,9 @@ or with an actuator lag the lag state τ_a (docs/theory.md §7).
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +67,7 @@ class NumpyLoop:
         self.hold = bool(self.m) and plan.hold_reference
         self.k_final, self.k_after = plan.final_window_start, plan.after5_start
         self.frozen: dict[int, np.ndarray] = {}
-        self.held: tuple | None = None        # (q_meas, v_meas, τ_cmd, sat(τ_cmd)) of the sample
+        self.held: tuple = ()                 # (q_meas, v_meas, τ_cmd, sat(τ_cmd)) of the sample
 
     def saturate(self, tau: np.ndarray) -> np.ndarray:
         """sat(τ) = clip(τ, −τ_max, τ_max), N·m."""
@@ -171,9 +173,8 @@ class NumpyLoop:
         k2 = self.stage(k, 1, _advance(s, k1, 0.5 * h), None)
         k3 = self.stage(k, 2, _advance(s, k2, 0.5 * h), None)
         k4 = self.stage(k, 3, _advance(s, k3, h), None)
-        return State(*(None if x is None else
-                       x + (h / 6) * (d1 + 2 * d2 + 2 * d3 + d4)
-                       for x, d1, d2, d3, d4 in zip(_fields(s), k1, k2, k3, k4)))
+        return _state(None if x is None else x + (h / 6) * (d1 + 2 * d2 + 2 * d3 + d4)
+                      for x, d1, d2, d3, d4 in zip(_fields(s), k1, k2, k3, k4))
 
     # --- 4. divergence --------------------------------------------------------------------
     def accept(self, k: int, s: State, new: State) -> State | None:
@@ -195,8 +196,8 @@ class NumpyLoop:
         if self.single or not self.alive.any():
             return None
         dead = ~self.alive
-        return State(*(None if x is None else np.where(dead[:, None], old, x)
-                       for x, old in zip(_fields(new), _fields(s))))
+        return _state(None if x is None else np.where(dead[:, None], old, x)
+                      for x, old in zip(_fields(new), _fields(s)))
 
     def run(self, s: State) -> RawRun:
         """Integrate from `s` over the plan's steps; fill and return the raw run."""
@@ -211,9 +212,10 @@ class NumpyLoop:
                 if k == self.plan.steps:
                     break
                 new = self.rk4_step(k, s, self.derivatives(s, sat, zd1))
-                s = self.accept(k, s, new)
-                if s is None:
+                kept = self.accept(k, s, new)
+                if kept is None:
                     break
+                s = kept
         for b, values in self.frozen.items():
             self.raw.stream[b] = values
         self.raw.wall_time_s = time.perf_counter() - begin
@@ -225,6 +227,11 @@ def _fields(s: State) -> tuple:
     return (s.q, s.v, s.z, s.w)
 
 
+def _state(fields: Iterable[Any]) -> State:
+    """The `State` of the fields (q, v, z, w) in `_fields` order."""
+    return State(*fields)
+
+
 def _advance(s: State, d, c: float) -> State:
     """The RK4 stage state s + c·d for derivatives d = (v, a, ż, ẇ)."""
-    return State(*(None if x is None else x + c * dx for x, dx in zip(_fields(s), d)))
+    return _state(None if x is None else x + c * dx for x, dx in zip(_fields(s), d))
