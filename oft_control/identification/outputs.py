@@ -40,7 +40,7 @@ def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
     import xml.etree.ElementTree as ElementTree
     import pinocchio as pin
 
-    from ..model.urdf import package_search_dirs, resolve_mesh
+    from ..model.urdf_paths import package_search_dirs, resolve_mesh
 
     if robot.urdf_path is None:
         raise ConfigError(f"{robot.name} was not loaded from a URDF file; no URDF to write")

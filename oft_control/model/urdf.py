@@ -1,5 +1,6 @@
-"""Reading a URDF file before Pinocchio sees it: XML and structure validation (yourdfpy),
-``package://`` mesh resolution, and the normalisation Pinocchio needs.
+"""Reading a URDF file before Pinocchio sees it: XML and structure validation (the element
+rules of `urdf_checks`, then yourdfpy), ``package://`` mesh resolution (`urdf_paths`), and the
+normalisation Pinocchio needs.
 
 Every problem becomes one `RobotLoadError` line naming the file and the problem, instead of
 urdfdom's C++ stderr noise followed by a bare ``ValueError``.
@@ -20,21 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RobotLoadError, format_number
+from .urdf_checks import MOVING_TYPES, REFUSED_TYPES, _check_elements, _fail, mimic_joints
+from .urdf_paths import package_search_dirs, resolve_mesh, ros_package_path
 
 log = logging.getLogger(__name__)
 
-MOVING_TYPES = ("revolute", "continuous", "prismatic")
-"""URDF joint types of a fixed-base arm (one degree of freedom each)."""
-REFUSED_TYPES = ("floating", "planar")
-"""URDF joint types that make a floating or multi-dof base: refused."""
 UNBOUNDED = 1e300
 """Position limit written for continuous joints (Pinocchio reads it as unbounded)."""
 UNBOUNDED_EFFORT = 1e30
 """An effort limit ≥ this (N·m) counts as unbounded, i.e. not a usable torque limit."""
 MAX_URDF_BYTES = 100 * 2 ** 20
 """Largest URDF file read (100 MiB); meshes are separate files and not counted."""
-INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-"""The six attributes a URDF ``<inertia>`` must have (kg·m², about the centre of mass)."""
 
 
 @dataclass
@@ -68,91 +65,6 @@ class UrdfInfo:
     unusable_effort: dict[str, str] = field(default_factory=dict)
     mimic_joints: dict[str, str] = field(default_factory=dict)
     missing_meshes: list[str] = field(default_factory=list)
-
-
-def _fail(path: Path, problem: str) -> RobotLoadError:
-    return RobotLoadError(f"{path}: {problem}")
-
-
-def ros_package_path() -> list[Path]:
-    """The folders of the ``ROS_PACKAGE_PATH`` environment variable."""
-    return [Path(e) for e in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if e]
-
-
-def package_search_dirs(urdf_path: Path, extra: tuple[Path, ...] = ()) -> list[Path]:
-    """Folders searched for ``package://P/...``: `extra`, the URDF's ancestors, ROS_PACKAGE_PATH."""
-    dirs = [Path(d) for d in extra]
-    dirs += list(Path(urdf_path).resolve().parents)
-    dirs += ros_package_path()
-    return dirs
-
-
-def _package_xml_names(file: Path, package: str) -> bool:
-    """Whether a folder above `file` (resolved) is a ROS package named `package`: it holds a
-    ``package.xml`` whose ``<name>`` is `package` (a colcon ``--symlink-install`` links the
-    installed files to that source package)."""
-    from lxml import etree
-
-    for folder in file.parents:
-        manifest = folder / "package.xml"
-        if manifest.is_file():
-            try:
-                parser = etree.XMLParser(resolve_entities=False, no_network=True)
-                name = etree.parse(str(manifest), parser).getroot().findtext("name")
-            except (OSError, etree.XMLSyntaxError):
-                return False
-            return (name or "").strip() == package
-    return False
-
-
-def _inside(file: Path, folder: Path) -> bool:
-    """Whether `file`, symbolic links and ``..`` resolved, lies inside `folder` (resolved)."""
-    try:
-        file.resolve().relative_to(folder.resolve())
-    except (ValueError, OSError, RuntimeError):
-        return False
-    return True
-
-
-def resolve_mesh(uri: str, urdf_path: Path, search: list[Path],
-                 declared: tuple[Path, ...] = ()) -> tuple[Path | None, Path | None]:
-    """(file, package dir) for a mesh URI; file is None when it cannot be found.
-
-    ``package://P/rest`` is looked up as ``D/P/rest`` for every search folder D (and as
-    ``D/rest`` when D itself is named P); ``file://`` and plain paths are taken relative to
-    the URDF's folder. A package URI whose path leaves its package folder ``D/P``
-    (``package://P/../../etc/passwd``, P = ``..``) raises `RobotLoadError`, and so does one
-    that is a symbolic link to a file outside ``D/P`` unless that file lies inside a
-    `declared` folder (``--package-dir``, ROS_PACKAGE_PATH) or inside a ROS package named P
-    (a ``package.xml`` naming it: what ``colcon build --symlink-install`` links to).
-    """
-    if uri.startswith("package://"):
-        package, _, rest = uri[len("package://"):].partition("/")
-        if package in ("", ".", "..") or "\\" in package or not rest:
-            raise _fail(urdf_path, f"mesh URI {uri!r} has no valid package name and file "
-                                   f"(expected package://PACKAGE/path/to/mesh)")
-        for d in search:
-            for folder, file, pkg_dir in ((d / package, d / package / rest, d),
-                                          (d, d / rest, d.parent)):
-                if folder is d and d.name != package:
-                    continue
-                if not file.is_file():
-                    continue
-                lexical = Path(os.path.normpath(file)).is_relative_to(os.path.normpath(folder))
-                if not lexical or not (_inside(file, folder) or any(
-                        _inside(file, d) for d in declared)
-                        or _package_xml_names(file.resolve(), package)):
-                    raise _fail(urdf_path, f"mesh URI {uri!r} points outside its package "
-                                           f"folder {str(folder)!r} (to {str(file.resolve())!r});"
-                                           f" a package:// file must lie inside the package "
-                                           f"(a symbolic link may point into a --package-dir "
-                                           f"folder or a package whose package.xml names "
-                                           f"{package!r})")
-                return file, pkg_dir
-        return None, None
-    name = uri[len("file://"):] if uri.startswith("file://") else uri
-    candidate = Path(name) if Path(name).is_absolute() else Path(urdf_path).parent / name
-    return (candidate, None) if candidate.is_file() else (None, None)
 
 
 def read_urdf(path: Path, package_dirs: tuple[Path, ...] = (), warn: bool = True,
@@ -245,7 +157,12 @@ def _yourdfpy_checks(path: Path, data: bytes) -> tuple[dict, dict[str, str],
                                   f"{format_number(j.limit.lower)} must not exceed upper = "
                                   f"{format_number(j.limit.upper)}")
     errors: list = []
-    urdf.validate(validation_fn=lambda errs: errors.extend(errs) or not errs)
+
+    def collect(errs: list) -> bool:       # yourdfpy's validation_fn: True when valid
+        errors.extend(errs)
+        return not errs
+
+    urdf.validate(validation_fn=collect)
     # A missing effort/velocity is handled as a missing effort limit (refused unless supplied).
     errors = [e for e in errors if "<limit>" not in str(e)]
     if errors:
@@ -357,117 +274,6 @@ def build_geometry(model, urdf_path: Path, kind: str = "visual", package_dirs=()
             failure = _one_line(exc)
     raise _fail(Path(urdf_path), f"cannot load the {kind} geometry (package dirs {dirs}): "
                                  f"{failure}")
-
-
-_NUMBERS = {"origin": {"xyz": 3, "rpy": 3}, "axis": {"xyz": 3}, "mass": {"value": 1},
-            "inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
-            "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1}}
-
-
-def _check_elements(path: Path, root) -> None:
-    """Required names and elements, unique names, and well-formed numbers, naming the element."""
-    if not root.get("name"):
-        raise _fail(path, "the <robot> element has no name attribute")
-    seen: dict[str, set] = {"link": set(), "joint": set()}
-    joint_names = [j.get("name") for j in root.findall("joint")]
-    for kind in ("link", "joint"):
-        for element in root.findall(kind):
-            name = element.get("name")
-            if not name:
-                raise _fail(path, f"a <{kind}> (line {element.sourceline}) has no name attribute")
-            if name in seen[kind]:
-                raise _fail(path, f"{kind} name {name!r} is used twice (line {element.sourceline})")
-            seen[kind].add(name)
-            owner = f"{kind} {name!r}"
-            if kind == "joint":
-                kinds = MOVING_TYPES + REFUSED_TYPES + ("fixed",)
-                if element.get("type") not in kinds:
-                    raise _fail(path, f"{owner}: type {element.get('type')!r} is not a URDF "
-                                      f"joint type {list(kinds)}")
-                for role in ("parent", "child"):
-                    tag = element.find(role)
-                    if tag is None or not tag.get("link"):
-                        raise _fail(path, f"{owner} has no <{role} link=\"…\"/> element")
-                _check_mimic(path, element, owner, joint_names)
-            else:
-                _check_inertial(path, element, owner)
-            for tag, attributes in _NUMBERS.items():
-                for sub in element.iter(tag):
-                    for attribute, count in attributes.items():
-                        text = sub.get(attribute)
-                        if text is None:
-                            continue
-                        try:
-                            values = [float(x) for x in text.split()]
-                        except ValueError:
-                            values = []
-                        shown = text if len(text) <= 40 or count > 1 else format_number(text)
-                        shown = _clip(shown)
-                        if len(values) != count:
-                            raise _fail(path, f"{owner}: <{tag} {attribute}=\"{shown}\"> needs "
-                                              f"{count} number{'s' if count > 1 else ''} "
-                                              f"(line {sub.sourceline})")
-                        if (tag, attribute) != ("limit", "effort") and not all(
-                                math.isfinite(v) for v in values):
-                            hint = (" (a joint without position limits is type=\"continuous\")"
-                                    if attribute in ("lower", "upper") else "")
-                            raise _fail(path, f"{owner}: <{tag} {attribute}=\"{shown}\"> must be "
-                                              f"finite{hint} (line {sub.sourceline})")
-                        if (tag, attribute) == ("limit", "velocity") and values[0] < 0:
-                            raise _fail(path, f"{owner}: <limit velocity=\"{shown}\"> must be ≥ 0 "
-                                              f"(rad/s or m/s) (line {sub.sourceline})")
-
-
-def _clip(text: str, chars: int = 40) -> str:
-    """Attribute text shortened to `chars` characters for a message."""
-    return text if len(text) <= chars else text[:chars - 1] + "…"
-
-
-def _check_mimic(path: Path, joint, owner: str, joint_names: list) -> None:
-    """Refuse a ``<mimic>`` of a joint that does not exist (`mimic_joints` lists the others:
-    the loader refuses them unless they are locked)."""
-    mimic = joint.find("mimic")
-    if mimic is None:
-        return
-    target = mimic.get("joint")
-    if not target or target not in joint_names:
-        others = [n for n in joint_names if n != joint.get("name")]
-        shown = ", ".join(repr(n) for n in others[:8]) + (", …" if len(others) > 8 else "")
-        raise _fail(path, f"{owner}: <mimic joint=\"{_clip(str(target or ''))}\"> names no "
-                          f"joint of this URDF (joints: [{shown}]); mimic joints are not "
-                          f"supported anyway: remove the <mimic> (line {mimic.sourceline})")
-
-
-def mimic_joints(root) -> dict[str, str]:
-    """Joints with a ``<mimic>``, each with ``mimics 'shoulder' (multiplier -0.5, offset 0)``."""
-    out = {}
-    for joint in root.findall("joint"):
-        mimic = joint.find("mimic")
-        if mimic is not None and joint.get("type") in MOVING_TYPES:
-            out[joint.get("name")] = (f"mimics {mimic.get('joint')!r} (multiplier "
-                                      f"{format_number(mimic.get('multiplier', '1'))}, offset "
-                                      f"{format_number(mimic.get('offset', '0'))})")
-    return out
-
-
-def _check_inertial(path: Path, link, owner: str) -> None:
-    """An ``<inertial>`` needs ``<mass value>`` and an ``<inertia>`` with all six attributes."""
-    inertial = link.find("inertial")
-    if inertial is None:
-        return
-    mass = inertial.find("mass")
-    if mass is None or mass.get("value") is None:
-        raise _fail(path, f"{owner}: <inertial> has no <mass value=\"…\"/> (kg) "
-                          f"(line {inertial.sourceline})")
-    inertia = inertial.find("inertia")
-    if inertia is None:
-        raise _fail(path, f"{owner}: <inertial> has no <inertia> element (needs "
-                          f"{', '.join(INERTIA_ATTRIBUTES)}, kg·m²) (line {inertial.sourceline})")
-    absent = [a for a in INERTIA_ATTRIBUTES if inertia.get(a) is None]
-    if absent:
-        raise _fail(path, f"{owner}: <inertia> has no {', '.join(absent)} attribute"
-                          f"{'s' if len(absent) > 1 else ''} (needs all of "
-                          f"{', '.join(INERTIA_ATTRIBUTES)}, kg·m²) (line {inertia.sourceline})")
 
 
 def _normalise(root) -> tuple[list[str], dict[str, str]]:

@@ -31,7 +31,7 @@ def referenced_files(urdf_path: str | Path, package_dirs=()) -> list[Path]:
     """
     from lxml import etree
 
-    from ..model.urdf import package_search_dirs, resolve_mesh, ros_package_path
+    from ..model.urdf_paths import package_search_dirs, resolve_mesh, ros_package_path
 
     urdf_path = Path(urdf_path)
     parser = etree.XMLParser(remove_comments=True, resolve_entities=False, no_network=True)
