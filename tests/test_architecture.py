@@ -221,7 +221,7 @@ MAX_MODULE_LINES = 500
 import path as a package of the same name, as simulation/kernels/ does)."""
 
 
-OVER_LIMIT_PENDING = {"bench.py": 545, "experiments/spec.py": 667}
+OVER_LIMIT_PENDING = {"experiments/spec.py": 667}
 """Modules still over the limit, with their size when the rule came in (2026-12-17): their
 splits by concept were written on a branch while these files changed on others, and wait to
 be redone on today's code. A ratchet: none of them may grow, and none may be added."""

@@ -52,7 +52,7 @@ def test_whole_command_row_splits_the_process_time():
     """Figures checked: a 0.2 s `oft run --no-plots` in a fresh process has start-up + build +
     simulation + saving = its wall time (to the 0.01 s the stages are printed with, per stage),
     a CPU time > 0 and a real-time factor of 0.2 s / wall."""
-    from oft_control.bench import _command_cells, bench_command
+    from oft_control.bench.command import _command_cells, bench_command
 
     c = bench_command("two_link", 0.2, 1)
     stages = c["startup_s"] + c["build_s"] + c["simulation_s"] + c["saving_s"]
