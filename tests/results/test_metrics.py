@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from oft_control.results.accumulators import accumulate
-from oft_control.results.metrics import (FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
-                                         accumulate_series, new_accumulators, settling_time,
-                                         window_starts)
+from oft_control.results.metrics import (AFTER, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES,
+                                         SATURATED, SUM_SQ, accumulate_series, new_accumulators,
+                                         settling_time, window_starts)
 
 
 def test_per_sample_accumulation_equals_the_series_form(rng):
@@ -30,6 +30,42 @@ def test_per_sample_accumulation_equals_the_series_form(rng):
                                                              k_final, k_after), rtol=1e-12)
     assert acc[0, SAMPLES] == steps and 0 < acc[0, SATURATED] < steps
     assert acc[0, LAST_ABOVE] > 0 and acc[0, FINAL] > 0 and acc[0, PEAK_CMD] > 10
+
+
+def test_one_sample_on_a_flat_buffer():
+    """`accumulate_sample` on one buffer at offsets (the compiled loop's layout), by hand:
+    q̃ = (3e-3, −4e-3) rad gives Σq̃² = 2.5e-5 rad², max |q̃| = 4e-3 rad ≥ 1e-3 (last step
+    above = k = 7; k ≥ k_final and k ≥ k_after: both maxima 4e-3); τ_cmd = (12, −1) N·m
+    against τ_max = (10, 5) N·m: one saturated sample, peaks |τ_cmd| = (12, 1) and
+    |τ_a| = (10, 1); the entries around the row are untouched."""
+    from oft_control.results.accumulators import accumulate_sample
+
+    n, o_acc = 2, 3
+    f = np.full(40, -7.0)
+    row = new_accumulators(1, n)[0]
+    f[o_acc:o_acc + row.size] = row
+    o_ref, o_q, o_tc, o_ta, o_lim = 20, 22, 24, 26, 28
+    f[o_ref:o_ref + 2] = [1.003, 0.996]
+    f[o_q:o_q + 2] = [1.0, 1.0]
+    f[o_tc:o_tc + 2] = [12.0, -1.0]
+    f[o_ta:o_ta + 2] = [10.0, -1.0]
+    f[o_lim:o_lim + 2] = [10.0, 5.0]
+    accumulate_sample(f, o_acc, n, 7, 5, 6, 1e-3, f, o_ref, f, o_q, f, o_tc, f, o_ta, f, o_lim)
+    acc = f[o_acc:o_acc + row.size]
+    assert acc[LAST_ABOVE] == 7 and acc[SAMPLES] == 1 and acc[SATURATED] == 1
+    assert acc[SUM_SQ] == pytest.approx(2.5e-5, rel=1e-9)
+    assert acc[FINAL] == pytest.approx(4e-3, rel=1e-9) and acc[AFTER] == acc[FINAL]
+    np.testing.assert_array_equal(acc[PEAK_CMD:], [12.0, 1.0, 10.0, 1.0])
+    assert (f[:o_acc] == -7.0).all() and (f[o_acc + row.size:o_ref] == -7.0).all()
+
+
+def test_accumulate_refuses_rows_it_cannot_update_in_place():
+    """The numpy loop's `accumulate` writes into the rows it is given: a non-contiguous view
+    is refused (a silent copy would lose the figures)."""
+    acc = new_accumulators(2, 2)[:, ::2]
+    with pytest.raises(ValueError, match="C-contiguous"):
+        accumulate(acc, 0, np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 2)),
+                   np.ones(2), 0, 0)
 
 
 @pytest.mark.parametrize("last_above, end, ok, expected", [
