@@ -235,7 +235,7 @@ def _options_calls(path: Path) -> list[tuple[str, int]]:
 OPTIONS_MAKERS = {"experiments/run_spec.py": {"simulation_options"}}
 """Where `SimulationOptions` are made from a run's spec: the one run builder
 (`run_spec.simulation_options`, which `build_run` and the experiments' early checks call)."""
-OPTIONS_FROM_CONSTANTS = ("simulation/", "bench.py")
+OPTIONS_FROM_CONSTANTS = ("simulation/", "bench/")
 """Where `SimulationOptions` are made without a spec: the simulation package's own defaults
 (``options or SimulationOptions()``) and its warm-up compile run, and the benchmarks' fixed
 runs (from their constants and arguments)."""
@@ -268,19 +268,11 @@ def test_the_options_rule_sees_a_call_in_a_function(tmp_path):
 
 MAX_MODULE_LINES = 500
 """House rule: small modules. A module that grows past this is split by concept (keeping its
-import path with re-exports, as simulation/kernels.py and experiments/spec.py do)."""
-
-
-OVER_LIMIT_PENDING = {"bench.py": 545, "model/urdf.py": 574, "simulation/kernels.py": 737}
-"""Modules still over the limit, with their size when the rule came in (2026-12-17): their
-splits by concept were written on a branch while these files changed on others, and wait to
-be redone on today's code. A ratchet: none of them may grow, and none may be added."""
+import path as a package of the same name, as simulation/kernels/ does)."""
 
 
 def test_no_module_is_over_500_lines():
-    """Every .py file of the package has at most 500 lines (the figure: `MAX_MODULE_LINES`),
-    but the pending ones, which may not grow."""
+    """Every .py file of the package has at most 500 lines (the figure: `MAX_MODULE_LINES`)."""
     long = {str(p.relative_to(PKG)): n for p in sorted(PKG.rglob("*.py"))
             if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
-    grown = {k: n for k, n in long.items() if n > OVER_LIMIT_PENDING.get(k, MAX_MODULE_LINES)}
-    assert grown == {}
+    assert long == {}
