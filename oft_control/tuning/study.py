@@ -235,12 +235,21 @@ def prepare(request: TuneRequest) -> Task:
 
 
 def gain_context(built) -> GainContext:
-    """Margins, inertia and margin-sized Γ of a built run (`sizing.margin_sized_gains`)."""
+    """Margins, inertia and margin-sized Γ of a built run (`sizing.margin_sized_gains`).
+
+    The inertia of the cap is the one the joints really have: M_ii of the plant at the
+    trajectory's offset posture, its armature (rotor inertia) included — on the Panda of
+    experiments/friction_panda.toml joint 7 has M_77 ≈ 0.007 kg·m² in the model but
+    0.057 kg·m² with its 0.05 kg·m² armature, so a cap from the model alone keeps K_7 below
+    that joint's own Coulomb friction."""
     from ..controllers.sizing import GainSizing, margin_sized_gains, torque_margin
 
     robot, traj = built.robot, built.trajectory
     limit, peak = robot.effort_limit, built.peak_required_torque
     inertia = np.diag(robot.mass_matrix(traj.offset)).copy()
+    armature = np.asarray(built.plant.robot.model.armature, dtype=float)
+    if armature.shape == inertia.shape:       # the plant's rotor inertia, kg·m² (0: none)
+        inertia = inertia + armature
     theta = built.regressor.true_parameters(robot)
     sized = margin_sized_gains(limit, peak, inertia, theta, GainSizing())
     p = built.regressor.num_parameters

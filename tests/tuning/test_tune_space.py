@@ -21,6 +21,17 @@ def test_two_link_margins_are_the_documented_ones(context):
     assert context.margin == pytest.approx([64.717, 6.380], abs=2e-3)
 
 
+def test_the_inertia_cap_sees_the_plants_armature(context):
+    """The cap's inertia is the joint's own: on T1's offset posture q = (π/3, π/6) the closed
+    form M11 = θ1 + θ3 + 2θ2 cos q2 = 1.6667 + 8.3333 + 5 cos(π/6) = 14.330 kg·m², M22 = θ1 =
+    1.6667 kg·m² (docs/theory.md); a plant with armature (0.2, 0.05) kg·m² adds exactly that."""
+    from oft_control.model.plant_spec import PlantSpec
+    closed = np.array([10.0 + 5.0 * np.cos(np.pi / 6), 5.0 / 3.0])
+    assert context.inertia == pytest.approx(closed, rel=1e-4)
+    spec = RunSpec(theta0_scale=0.0, duration=20.0, plant=PlantSpec(armature=(0.2, 0.05)))
+    assert gain_context(build_run(spec)).inertia == pytest.approx(closed + [0.2, 0.05], rel=1e-4)
+
+
 def test_every_point_satisfies_the_enforced_conditions(context):
     """200 random points of the default space: K_ϑ + K_σ ≤ margin, each K ≤ the inertia cap
     M_ii ω²/(B+σ), B > σ, ξ < min A/B, Γ > 0."""
