@@ -80,8 +80,9 @@ def add_parser(sub) -> None:
                    help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
                         "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
     p.add_argument("--error-margin", type=non_negative_float, default=0.3, metavar="M",
-                   help="penalise a worst final error above (1 − M)·1e-3 rad, so that fresh "
-                        "Monte Carlo draws still settle (default 0.3; 0: settling only)")
+                   help="penalise a worst final error, or error after 5 s, above "
+                        "(1 − M)·1e-3 rad, so that fresh Monte Carlo draws still settle "
+                        "(default 0.3; 0: settling only)")
     p.add_argument("--sampler", default="auto", choices=["auto", "cmaes", "tpe"],
                    help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
     p.add_argument("--space-override", action="append", default=[],

@@ -9,8 +9,12 @@ members, judged by the worst member, in tiers (D the duration, s; P = D + 100):
   (D/4) · (e_f / 1e-3 rad − (1 − m)) / m — up to D/4 s for a candidate that only just
   settles (e_f ≈ 1e-3 rad), which a fresh Monte Carlo draw will likely not (a soft
   preference: a candidate settling 1 s later with its final error well inside scores better).
-  An excursion above 1e-3 rad later in the run shows in the settling time itself, so tune
-  on the duration the preset will be judged on;
+  e_f here is the larger of the final error and the worst error after 5 s (when D > 5 s): on a
+  plant with Coulomb friction the error spikes at every velocity reversal, all through the
+  run, and a spike that stays just below 1e-3 rad on the tuning members crosses it on a
+  fresh draw with more friction; the term stays ≤ D/4 (a member that settles after 5 s
+  gets D/4). An excursion above 1e-3 rad later in the run shows in the settling time itself,
+  so tune on the duration the preset will be judged on;
 * some member not settled: D + min(e_f / 1e-3 rad, 100) with e_f the worst final error (RMS
   norm over the last 2 s) — always above any settled score, at most P;
 * the largest commanded torque of some member in the headroom band (1 − h) τ_max < |τ| ≤ τ_max
@@ -108,7 +112,8 @@ def score(metrics: list[dict], duration: float, headroom: float = TORQUE_HEADROO
     else:
         value = (worst_settle if worst_settle is not None
                  else duration + min(worst_final / SETTLE_THRESHOLD_RAD, 100.0))
-        close = worst_final / SETTLE_THRESHOLD_RAD - (1.0 - error_margin)
+        late = worst_final if worst_after5 is None else max(worst_final, worst_after5)
+        close = min(late / SETTLE_THRESHOLD_RAD - (1.0 - error_margin), error_margin)
         if worst_settle is not None and error_margin > 0 and close > 0:
             value += 0.25 * duration * close / error_margin
         excess = ratio - (1.0 - headroom)

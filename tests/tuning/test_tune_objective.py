@@ -12,9 +12,9 @@ from oft_control.tuning.monte_carlo import monte_carlo_members
 from oft_control.tuning.objective import Evaluator, score
 
 
-def _m(settle, final, clipped=0.0, status="ok", peak=(1.0, 2.0)):
+def _m(settle, final, clipped=0.0, status="ok", peak=(1.0, 2.0), after5=None):
     return {"status": status, "settling_time_s": settle, "final_error_rad": final,
-            "max_error_after_5s_rad": None, "saturated_fraction": clipped,
+            "max_error_after_5s_rad": after5, "saturated_fraction": clipped,
             "peak_torque_cmd_Nm": list(peak), "torque_limit_Nm": [150.0, 15.0]}
 
 
@@ -57,6 +57,18 @@ def test_a_final_error_close_to_the_bound_is_penalised_by_the_error_margin():
     assert score([_m(1.2, 9e-4), _m(None, 3e-3)], 6.0).value == pytest.approx(9.0)
     with pytest.raises(ConfigError, match="error margin 1.0"):
         score([_m(1.2, 2e-4)], 6.0, error_margin=1.0)
+
+
+def test_the_error_margin_sees_the_spikes_after_5_s():
+    """D = 20 s, m = 0.3, settled at 1.2 s with final error 2e-4 rad: a spike of 9e-4 rad after
+    5 s (a velocity reversal) is 0.2 into the band, 1.2 + (20/4)·0.2/0.3 = 4.5333; 5e-4 rad
+    leaves 1.2; a member that settles at 8 s (its error after 5 s ≥ 1e-3 rad) gets the whole
+    D/4 = 5, not more (8 + 5 = 13 < D + 1, the unsettled tier)."""
+    assert score([_m(1.2, 2e-4, after5=9e-4)], 20.0).value == pytest.approx(1.2 + 5 * 0.2 / 0.3)
+    assert score([_m(1.2, 2e-4, after5=5e-4)], 20.0).value == pytest.approx(1.2)
+    assert score([_m(1.2, 2e-4, after5=9e-4)], 20.0, error_margin=0.0).value == 1.2
+    assert score([_m(8.0, 2e-4, after5=4e-3)], 20.0).value == pytest.approx(13.0)
+    assert score([_m(None, 3e-3, after5=4e-3)], 20.0).value == pytest.approx(23.0)
 
 
 @pytest.fixture(scope="module")
