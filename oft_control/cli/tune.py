@@ -106,7 +106,7 @@ def add_parser(sub) -> None:
     add_plant_arguments(p)
     u = p.add_argument_group("plant uncertainty (Monte Carlo members 1 …; member 0 is the "
                              "nominal plant)")
-    u.add_argument("--inertia-error", type=float, default=PARAMETER_ERROR_PCT, metavar="PCT",
+    u.add_argument("--inertia-error", type=float, default=None, metavar="PCT",
                    help=f"± spread of link masses, centres of mass and inertias, %% (default "
                         f"{PARAMETER_ERROR_PCT:g}; 0 on --plant mujoco)")
     u.add_argument("--friction-error", type=float, default=FRICTION_ERROR_PCT, metavar="PCT",
@@ -159,7 +159,12 @@ def _tune(args) -> int:
                    smoothing=args.smoothing,
                    sensor=sensor_from_args(args), adapt_friction=args.adapt_friction,
                    plant=plant_spec_from_args(args), **robot_options(args))
-    uncertainty = PlantUncertainty(inertia_pct=args.inertia_error,
+    inertia_pct = args.inertia_error
+    if inertia_pct is None:      # the documented default: none on a stepping engine (MuJoCo)
+        from ..model.engines import engine_named
+        inertia_pct = (0.0 if engine_named(spec.plant.engine).kind == "stepping"
+                       else PARAMETER_ERROR_PCT)
+    uncertainty = PlantUncertainty(inertia_pct=inertia_pct,
                                    friction_pct=args.friction_error,
                                    armature_pct=args.armature_error, q0_spread=args.q0_spread)
     request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,

@@ -187,3 +187,37 @@ def test_shipped_presets_meet_their_claims(name, sensor, bound, tmp_path, capsys
     line = capsys.readouterr().out
     settle = float(line.split("worst settling time (1e-3 rad) ")[1].split(" s")[0])
     assert settle < bound and "clipped 0.000 %" in line
+
+
+FRICTION_2L = ["--torque-limit", "150,15", "--sample-rate", "1000", "--encoder-counts", "65536",
+               "--adapt-friction", "viscous+coulomb", "--theta0-scale", "0.8"]
+FRICTION_PRESET = "examples/presets/two_link_friction_16bit.toml"
+
+
+def test_two_link_friction_preset_meets_its_claim(tmp_path, capsys):
+    """examples/presets/two_link_friction_16bit.toml on 3 fresh CICESE-friction plant draws
+    (seed 100, 6 s, θ̂(0) = 0.8 θ): the worst settles within 2 s (1.09 s on 20 draws of 20 s),
+    never clipped."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / FRICTION_PRESET
+    assert main(["tune", "two_link", "--duration", "6", "--monte-carlo", "3", "--seed", "100",
+                 "--friction", "cicese_two_link", *FRICTION_2L, "--verify", str(path),
+                 "--out", str(tmp_path / "x.toml")]) == 0
+    line = capsys.readouterr().out
+    settle = float(line.split("worst settling time (1e-3 rad) ")[1].split(" s")[0])
+    assert settle < 2.0 and "clipped 0.000 %" in line
+
+
+def test_inertia_error_defaults_to_0_on_mujoco(tmp_path, capsys):
+    """Without --inertia-error, --plant mujoco draws no inertias (as --help says) instead of
+    refusing the default 10 %; an explicit 10 is still refused (exit 2, naming the flag)."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / FRICTION_PRESET
+    argv = ["tune", "two_link", "--duration", "0.5", "--monte-carlo", "2", "--plant", "mujoco",
+            "--friction-model", "viscous+coulomb", "--viscous", "2.288,0.175",
+            "--coulomb", "7.17,1.734", *FRICTION_2L, "--verify", str(path),
+            "--out", str(tmp_path / "x.toml")]
+    assert main(argv) in (0, 1)
+    assert "±0 % inertial parameters" in capsys.readouterr().err
+    assert main([*argv, "--inertia-error", "10"]) == 2
+    assert "--inertia-error 10: the mujoco plant" in capsys.readouterr().err
