@@ -386,6 +386,21 @@ def test_shipped_experiment_files_match_the_issue():
             (ROOT / "examples" / "presets" / f"{arm}_16bit.toml").resolve()
 
 
+def test_the_panda_friction_preset_check_runs_on_its_plant():
+    """monte_carlo_tuned_panda_friction: 20 runs (5 Coulomb × 4 armature levels) of the tuned
+    preset on friction_panda's MuJoCo plant, θ̂(0) = 0, 20 s, 16-bit at 1 kHz; no inertia
+    perturbation (MuJoCo compiles the URDF's)."""
+    spec = load_experiment(ROOT / "experiments" / "monte_carlo_tuned_panda_friction.toml")
+    assert spec.robot.name == "panda" and spec.plant.engine == "mujoco"
+    assert len(expand_runs(spec)) == 20 and spec.perturbation.parameter_error_pct == 0
+    assert spec.simulation.theta0_scale == 0.0 and spec.simulation.duration == 20.0
+    assert spec.sensor.sample_rate_hz == 1000 and spec.sensor.encoder_counts_per_rev == 2 ** 16
+    (c,) = spec.controllers
+    assert c.adapt_friction == "viscous+coulomb+rotor_inertia"
+    assert (ROOT / "experiments" / c.preset_file).resolve() == \
+        (ROOT / "examples" / "presets" / "panda_friction_16bit.toml").resolve()
+
+
 def test_payload_ur5_builds_when_the_ur5_loads():
     """Checked only where `load_robot('ur5')` works (the any-arm loader)."""
     from oft_control.model.catalog import load_robot
