@@ -65,8 +65,9 @@ def add_parser(sub) -> None:
                    help="penalise commanded torques above (1 − H)·τ_max, so that fresh Monte "
                         "Carlo draws do not clip (default 0.1; 0: only clipping counts)")
     p.add_argument("--error-margin", type=non_negative_float, default=0.3, metavar="M",
-                   help="penalise a worst final error above (1 − M)·1e-3 rad, so that fresh "
-                        "Monte Carlo draws still settle (default 0.3; 0: settling only)")
+                   help="penalise a worst final error, or error after 5 s, above "
+                        "(1 − M)·1e-3 rad, so that fresh Monte Carlo draws still settle "
+                        "(default 0.3; 0: settling only)")
     p.add_argument("--sampler", default="auto", choices=["auto", "cmaes", "tpe"],
                    help="auto: CMA-ES, TPE when the budget is under 3 batches (default auto)")
     p.add_argument("--space-override", action="append", default=[],
@@ -90,7 +91,7 @@ def add_parser(sub) -> None:
     add_plant_arguments(p)
     u = p.add_argument_group("plant uncertainty (Monte Carlo members 1 …; member 0 is the "
                              "nominal plant)")
-    u.add_argument("--inertia-error", type=float, default=PARAMETER_ERROR_PCT, metavar="PCT",
+    u.add_argument("--inertia-error", type=float, default=None, metavar="PCT",
                    help=f"± spread of link masses, centres of mass and inertias, %% (default "
                         f"{PARAMETER_ERROR_PCT:g}; 0 on --plant mujoco)")
     u.add_argument("--friction-error", type=float, default=FRICTION_ERROR_PCT, metavar="PCT",
@@ -138,7 +139,12 @@ def _tune(args) -> int:
             with study_folder.hold(study_dir):
                 finish_pending(out, study_dir)      # a unit a kill left half renamed
     spec = run_spec_from_args(args, "tune")
-    uncertainty = PlantUncertainty(inertia_pct=args.inertia_error,
+    inertia_pct = args.inertia_error
+    if inertia_pct is None:      # the documented default: none on a stepping engine (MuJoCo)
+        from ..model.engines import engine_named
+        inertia_pct = (0.0 if engine_named(spec.plant.engine).kind == "stepping"
+                       else PARAMETER_ERROR_PCT)
+    uncertainty = PlantUncertainty(inertia_pct=inertia_pct,
                                    friction_pct=args.friction_error,
                                    armature_pct=args.armature_error, q0_spread=args.q0_spread)
     request = TuneRequest(spec=spec, trials=args.trials, batch=args.batch,
