@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.engines import DEFAULT_ENGINE
+from ..model.engines import DEFAULT_ENGINE, engine_named
 from ..simulation.engine_run import check_engine
 from ..controllers import build_controller
 from ..model.variants import perturbed_plant
@@ -92,6 +92,9 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     body, info = perturbed_plant(built.plant.robot, pert.payload_mass_kg, pert.payload_com_m,
                                  pert.parameter_error_pct, rng)
     if pert.parameter_error_pct > 0 or pert.payload_mass_kg > 0:
+        refusal = engine_named(run_spec.plant.engine).refusal(body_changed=True)
+        if refusal:
+            raise ConfigError(f"{source}: {refusal}")
         try:
             check_feasibility(body, trajectory, sim.duration)
         except OftError as exc:

@@ -45,6 +45,9 @@ class Engine:
         actuator_lag: whether it can represent a first-order actuator lag.
         smooths_coulomb: whether its Coulomb friction uses the smoothing ε of tanh(q̇/ε)
             (MuJoCo's frictionloss is a constraint without one).
+        body_from_urdf: whether it builds the arm's body from the URDF file alone (MuJoCo
+            compiles it), so a body changed in memory (a payload, perturbed inertias) cannot
+            be its plant.
     """
 
     name: str
@@ -54,6 +57,7 @@ class Engine:
     friction_terms: tuple[str, ...] | None = None
     actuator_lag: bool = False
     smooths_coulomb: bool = True
+    body_from_urdf: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("integrated", "stepping"):
@@ -70,7 +74,7 @@ class Engine:
         return self.kind == "stepping"
 
     def refusal(self, *, friction_terms: tuple[str, ...] = (), actuator_lag: bool = False,
-                sampled: bool = True) -> str:
+                sampled: bool = True, body_changed: bool = False) -> str:
         """Why this engine cannot run such a plant and sensor ('' when it can), naming the
         option to change."""
         if self.sampled_only and not sampled:
@@ -81,6 +85,12 @@ class Engine:
             able = [e.name for e in ENGINES.values() if e.actuator_lag]
             return (f"the {self.name} plant has no actuator lag: drop --actuator-lag "
                     f"([plant] actuator_time_constant) or use --plant {' or '.join(able)}")
+        if body_changed and self.body_from_urdf:
+            able = [e.name for e in ENGINES.values() if not e.body_from_urdf]
+            return (f"the {self.name} plant is built from the URDF file alone, so it cannot "
+                    f"carry a payload or perturbed inertias: set [perturbation] payload_mass_kg "
+                    f"and parameter_error_pct to 0, or use [plant] engine = "
+                    f"{' or '.join(repr(a) for a in able)}")
         if self.friction_terms is not None:
             bad = [t for t in friction_terms if t not in self.friction_terms]
             if bad:
@@ -100,7 +110,7 @@ ENGINES: dict[str, Engine] = {e.name: e for e in (
            kind="integrated", actuator_lag=True),
     Engine(MUJOCO, "MuJoCo stepping itself, the controller sampled at its step (needs "
                      "--sample-rate)", factory="oft_control.simulation.mujoco_plant:build_plant",
-           friction_terms=("viscous", "coulomb"), smooths_coulomb=False),
+           friction_terms=("viscous", "coulomb"), smooths_coulomb=False, body_from_urdf=True),
 )}
 """The registered engines by name (`register_engine` adds one)."""
 

@@ -108,6 +108,11 @@ BAD = [
     ("bad sweep key", None, "sweep key 'simulation.speed'"),
     ("sweep value of the wrong type", None, "simulation.duration: expected a number"),
     ("pd_fd needs no preset", None, "controllers[1].preset"),
+    # MuJoCo compiles the body from the URDF: every run would fail at its first step
+    ("a perturbed body on MuJoCo",
+     "[sensor]\nsample_rate_hz = 1000\n[plant]\nengine = \"mujoco\"\n"
+     "[perturbation]\nparameter_error_pct = 5\n[monte_carlo]\nruns = 2\n",
+     "cannot carry a payload or perturbed inertias"),
 ]
 
 
