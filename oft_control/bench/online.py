@@ -20,7 +20,7 @@ def bench_online(robots=ROBOTS, ticks: int = 100_000, pass_s: float = 10.0) -> l
     median, p99 and max over `ticks` ticks at 1 kHz (65536-count encoder), in passes of
     `pass_s` s (reset between passes; the precomputed table covers one pass). The readings
     are q_d(t_j) + 1 mrad: no plant runs inside the timed loop. Also the compiled law alone
-    (`kernels._sample_step`) and `prepare()` (the reference of one tick)."""
+    (`kernels.sample._sample_step`) and `prepare()` (the reference of one tick)."""
     from ..experiments.online import OnlineController
     from ..experiments.run_spec import RunSpec
     from ..simulation import SensorModel
@@ -67,7 +67,7 @@ def _online_ticks(c, readings: np.ndarray, ticks: int, prepare: bool):
 
 
 def _law_cost_us(c, q: np.ndarray, calls: int = 20000) -> float:
-    """Median µs of the compiled per-sample law alone (`kernels._sample_step`, one call)."""
+    """Median µs of the compiled per-sample law alone (`kernels.sample._sample_step`, one call)."""
     snap = c.snapshot()
     c.reset(0.0, q)
     c.step(0.0, q)

@@ -182,6 +182,11 @@ def _tune(args) -> int:
                       f"--trials; --write-unsettled writes the best, marked settled = false)",
                       file=sys.stderr)
                 return 1
+            if result.best.score.get("pruned"):   # gains no run has ever tried
+                print(f"oft tune: nothing written: the best candidate was not simulated "
+                      f"({result.best.score['pruned']}); give more --trials or another "
+                      f"--space-override", file=sys.stderr)
+                return 1
         command = "oft " + shlex.join(getattr(args, "argv", None) or sys.argv[1:])
         paths = write_outputs(result, out, command)
     print(f"preset {paths['preset']}"

@@ -57,13 +57,14 @@ def check_owner(folder: Path, spec: ExperimentSpec, force: bool = False) -> None
         raise ConfigError(f"output {str(folder)!r} exists and is not a folder")
     if not folder.is_dir():
         return
-    if not (folder / "experiment.json").exists():
+    recorded = recorded_identity(folder)        # None: no experiment.json there
+    if recorded is None:
         if any(p.name != LOCK_NAME for p in folder.iterdir()):
             raise ConfigError(f"output {str(folder)!r} exists and is not an experiment folder; "
                               f"choose a new output folder")
         return
-    recorded, mine = recorded_identity(folder), identity(spec)
-    if recorded is None or recorded == mine or force:     # None: the record went meanwhile
+    mine = identity(spec)
+    if recorded == mine or force:
         return
     differ = "; ".join(f"{k} {recorded.get(k)!r} there, {mine[k]!r} here"
                        for k in mine if recorded.get(k) != mine[k])

@@ -2,7 +2,7 @@
 
 A user's loop (a MuJoCo script, a hardware driver's 1 kHz callback, a ROS 2 node) reads the
 joint positions at t_j = j·T_s and calls ``tau = controller.step(t_j, q_j)``. Each call runs,
-through the compiled kernel's own functions (`simulation.kernels`, `_sample_step`), what the
+through the compiled kernel's own functions (`simulation.kernels.sample._sample_step`), what the
 sampled-data simulator does at a sample instant:
 
 * the held reading y_j (as given, or — with ``emulate_sensor`` — Q(q_j) + n_j through the
@@ -50,7 +50,7 @@ log = logging.getLogger(__name__)
 REFERENCE_MODES = ("online", "precomputed")
 MISSED_POLICIES = ("refuse", "hold")
 REFUSED, SATURATED, DIVERGED = 1, 2, 4
-"""Flags of `kernels._sample_step`: reading refused, τ saturated, state not finite."""
+"""Flags of `kernels.sample._sample_step`: reading refused, τ saturated, state not finite."""
 
 
 class TickError(OftError):

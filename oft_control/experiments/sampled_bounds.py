@@ -18,12 +18,18 @@ if TYPE_CHECKING:
     from .run_spec import BuiltRun
 
 
+def sampled_loop(built: BuiltRun) -> SampledLoop | None:
+    """The sampled loop of a built run: its sensor's sampling and the plant's actuator lag
+    (None in continuous time)."""
+    return SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+
+
 def sampled_stability_factor(built: BuiltRun, gains) -> float:
     """g* of OFT gains (an `OFTGains`, e.g. a tuning candidate) in the sampled loop of a built
     run (docs/theory.md §8): below 1 the linearised sampled loop is unstable, below
     `sizing.WARN_MARGIN` `oft run` warns; ∞ in continuous time. For a search to penalise or
     refuse candidates before simulating them."""
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    loop = sampled_loop(built)
     if built.postures is None or loop is None:
         return float("inf")
     from ..controllers.stability import arm_stability_bound
@@ -60,13 +66,14 @@ def check_sampled_run(built: BuiltRun, controller: Controller, source: str,
     a warning when unstable). Nothing in continuous time or for a law without OFT gains.
     `source` names the gains' origin."""
     gains = getattr(controller, "gains", None)
-    loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+    loop = sampled_loop(built)
     if built.postures is None or loop is None or not isinstance(gains, OFTGains):
         return
     check_sampled_gains(gains, built.postures, loop, built.robot.joint_names, source=source)
     from ..controllers.adaptive_oft import AdaptiveOFT
 
     if isinstance(controller, AdaptiveOFT) and not sized:
-        postures = built.postures.with_regressor(built.regressor, built.trajectory)
+        postures = model_adaptation_postures(built)
+        assert postures is not None                 # sampled: the run has postures
         warn_adaptation_bound(adaptation_gains_of_model(built, gains), postures, loop,
                               built.regressor.parameter_names, source=source)

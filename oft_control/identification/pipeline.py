@@ -200,7 +200,8 @@ def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,
                           value=filtered.t.size)
     columns = model.matrix(filtered.q, filtered.dq, filtered.ddq)                # (T, n, p)
     y = filtered.parallel(columns)
-    friction_columns = filtered.kept(columns[..., model.num_base:])   # q̇ only: not through L
+    # q̇ only: not through L; a copy, so that the whole (T, n, p) stack can go
+    friction_columns = np.ascontiguousarray(filtered.kept(columns[..., model.num_base:]))
     del columns
     timings["regressor"] = time.perf_counter() - mark
     tau, tau_raw = filtered.kept(filtered.tau), filtered.kept(filtered.tau_raw)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .disk_cache import entry_path, write_entry
 
-VERDICT_SOURCES = ("urdf.py", "inertia.py", "urdf_cache.py")
+VERDICT_SOURCES = ("urdf.py", "urdf_checks.py", "urdf_paths.py", "inertia.py", "urdf_cache.py")
 """Files of `oft_control.model` whose code decides a verdict (part of every key)."""
 FORMAT = "oft_control.urdf_verdict/1"
 

@@ -55,7 +55,7 @@ class SteppingLoop(NumpyLoop):
     def rk4_step(self, k: int, s: State, first) -> State:
         """z by one RK4 step with the inputs held; (q, v) by one engine step with sat(τ) held."""
         h, zd1 = self.h, first[2]
-        assert self.held is not None       # the sample instant of this step has set it
+        assert self.held, "the sample instant of this step sets the held sample"
         qm, vm, _, sat = self.held
         ctrl = self.ctrl
         zd2 = ctrl(self.grid_index(k, 1), qm, vm, s.z + 0.5 * h * zd1)[1]

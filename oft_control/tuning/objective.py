@@ -164,9 +164,9 @@ class StabilityCheck:
         feedback alone is unstable)."""
         if self.built.postures is None:
             return {}
-        from ..controllers.stability import SampledLoop, adaptation_bound
+        from ..controllers.stability import adaptation_bound
         from ..experiments.sampled_bounds import (adaptation_gains_of_model,
-                                                  model_adaptation_postures,
+                                                  model_adaptation_postures, sampled_loop,
                                                   sampled_stability_factor)
 
         built = self.built
@@ -175,7 +175,7 @@ class StabilityCheck:
             postures = self._postures = model_adaptation_postures(built)
         if postures is None:
             return {}
-        loop = SampledLoop.of(built.spec.sensor, built.plant.actuator_time_constant)
+        loop = sampled_loop(built)
         if loop is None:               # postures are made for sampled runs only
             return {}
         feedback = sampled_stability_factor(built, gains)

@@ -12,7 +12,8 @@ running than cores at the start, no other Python thread running (``OFT_FIGURE_WO
 number of workers, 0 none). A figure a worker did not report as written (it failed, or was killed) is
 drawn again in the parent, so an error surfaces there as it would without workers.
 
-Nothing heavy is imported at module level: the fork must happen before numpy is loaded.
+Nothing heavy is imported at module level: `oft run` forks before numpy is loaded (`oft plot`
+forks after reading the result, which works too, only without the head start).
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ log = logging.getLogger(__name__)
 FIGURE_NAMES = ("tracking.png", "tracking_error.png", "parameters.png", "torques.png")
 """The run figures, in the order `viz.plots.save_figures` writes them (defined here, where
 the parent process reads it without importing matplotlib)."""
+SMALL_MULTIPLES_MAX = 12
+"""Up to this many parameters, `viz.plots.plot_parameters` draws one panel per parameter
+(here, where the figures' costs are weighed without importing matplotlib)."""
 MAX_WORKERS = 4
 """One worker per figure at most."""
 WORKERS_ENV = "OFT_FIGURE_WORKERS"
@@ -65,8 +69,6 @@ def default_workers() -> int:
     core is free (`busy_cores` ≥ cores: the workers would only add CPU, ≈ 0.2–0.3 s for the
     result's pickling and copy-on-write). ``OFT_FIGURE_WORKERS=N`` in the environment sets
     the number on Linux (0: always draw in the parent)."""
-    if not sys.platform.startswith("linux") or threading.active_count() > 1:
-        return 0
     forced = os.environ.get(WORKERS_ENV, "").strip()
     if forced:
         try:
@@ -79,6 +81,9 @@ def default_workers() -> int:
             raise ConfigError(f"{WORKERS_ENV}={count} is out of range; give 0 (draw the "
                               f"figures in the oft process) up to {MAX_WORKERS}, or unset it",
                               value=forced)
+    if not sys.platform.startswith("linux") or threading.active_count() > 1:
+        return 0                   # fork is unsafe with other threads: whatever was asked
+    if forced:
         return count
     cores = usable_cores()
     if cores < 2:
@@ -89,8 +94,8 @@ def default_workers() -> int:
 def figure_weights(n: int, p: int) -> dict[str, float]:
     """CPU seconds each figure takes for `n` joints and `p` parameters (a fit of
     ``scripts/bench_figures.py`` on the two-link arm and the UR5): the joint grids grow with
-    n, the parameter figure with p up to `viz.plots.SMALL_MULTIPLES_MAX`."""
-    small_multiples = 0 < p <= 12
+    n, the parameter figure with p up to `SMALL_MULTIPLES_MAX`."""
+    small_multiples = 0 < p <= SMALL_MULTIPLES_MAX
     return {"tracking.png": 0.15 + 0.11 * n, "tracking_error.png": 0.6,
             "parameters.png": 0.15 * p if small_multiples else (0.75 if p else 0.1),
             "torques.png": 0.15 * n}

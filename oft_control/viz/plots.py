@@ -24,9 +24,7 @@ from ..results.storage import SETTLE_TOLERANCE_RAD, compute_metrics  # noqa: E40
 from ..results.sim_result import SimResult  # noqa: E402
 from ..results.metrics import SATURATED_FRACTION, SATURATED_TIME, SETTLING_TIME  # noqa: E402
 
-from .figure_workers import FIGURE_NAMES  # noqa: E402
-SMALL_MULTIPLES_MAX = 12
-"""Up to this many parameters, `plot_parameters` draws one panel per parameter."""
+from .figure_workers import FIGURE_NAMES, SMALL_MULTIPLES_MAX  # noqa: E402
 REPRESENTATIVE_TRACES = 4
 """Parameters whose normalised error changed most (the most excited) drawn as lines when p is
 large."""

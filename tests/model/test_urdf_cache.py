@@ -94,3 +94,19 @@ def test_bad_entries_and_unwritable_cache_are_ignored(cache, write_urdf, monkeyp
     blocker.write_text("not a folder")
     monkeypatch.setenv("OFT_CACHE_DIR", str(blocker))
     assert load_robot(path).nv == 3 and blocker.read_text() == "not a folder"
+
+
+def test_every_model_module_the_check_reads_is_in_the_key():
+    """The verdict's key digests the code that decides it: every module of `oft_control.model`
+    that urdf.py imports (its rules moved to urdf_checks.py and urdf_paths.py) is listed in
+    `VERDICT_SOURCES`, so editing a rule can never answer from an old verdict."""
+    import ast
+    from pathlib import Path
+
+    from oft_control.model.urdf_cache import VERDICT_SOURCES
+
+    source = Path(urdf_module.__file__)
+    imported = {f"{node.module}.py" for node in ast.walk(ast.parse(source.read_text()))
+                if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module}
+    assert imported - {"disk_cache.py"} <= set(VERDICT_SOURCES), imported
+    assert {"urdf_checks.py", "urdf_paths.py"} <= imported

@@ -411,3 +411,15 @@ def test_a_search_refused_by_the_stability_bound_says_so(tmp_path, capsys, monke
     assert [t.user_attrs["pruned"].startswith("stability bound g* = 0.7 < 1") for t in trials] \
         == [True, True]
     assert all(t.user_attrs["score"]["pruned"] == t.user_attrs["pruned"] for t in trials)
+
+
+def test_write_unsettled_never_writes_gains_no_run_has_tried(tmp_path, capsys, monkeypatch):
+    """With every candidate refused by the stability bound (stubbed g* = 0.7), even
+    --write-unsettled writes no preset: its best was never simulated (exit 1, the reason named)."""
+    monkeypatch.setattr(objective.StabilityCheck, "factors", lambda self, gains: {"g*": 0.7})
+    code = main([*TINY, "--sample-rate", "1000", "--write-unsettled",
+                 "--out", str(tmp_path / "p.toml")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "nothing written: the best candidate was not simulated (stability bound g* = 0.7" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.study"]

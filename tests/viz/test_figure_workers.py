@@ -149,8 +149,10 @@ def test_busy_cores_reads_the_running_tasks(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("value, count", [("0", 0), ("3", 3), (" 1 ", 1)])
 def test_the_environment_sets_the_number_of_workers(monkeypatch, value, count):
-    """OFT_FIGURE_WORKERS overrides the load rule (here 9 tasks busy on 2 cores)."""
+    """OFT_FIGURE_WORKERS overrides the load rule (here 9 tasks busy on 2 cores; no other
+    thread, as in `oft run` — a test session may have left some)."""
     monkeypatch.setattr(figure_workers, "busy_cores", lambda: 9)
+    monkeypatch.setattr(figure_workers.threading, "active_count", lambda: 1)
     monkeypatch.setenv("OFT_FIGURE_WORKERS", value)
     assert figure_workers.default_workers() == count
 
@@ -160,13 +162,17 @@ def test_the_environment_sets_the_number_of_workers(monkeypatch, value, count):
     ("9", "OFT_FIGURE_WORKERS=9 is out of range; give 0 (draw the figures in the oft process) "
           "up to 4"),
 ])
-def test_a_bad_worker_count_is_a_clear_error(monkeypatch, capsys, value, message):
-    """`oft run` refuses a bad OFT_FIGURE_WORKERS before building anything, naming it."""
+def test_a_bad_worker_count_is_a_clear_error(tmp_path, monkeypatch, capsys, value, message):
+    """`oft run` refuses a bad OFT_FIGURE_WORKERS before building anything, naming it — also
+    where other threads run (then it would draw in the parent anyway)."""
     from oft_control.cli import main
 
     monkeypatch.setenv("OFT_FIGURE_WORKERS", value)
-    assert main(["run", "--duration", "0.01", "--out", "/nonexistent/never"]) != 0
-    assert message in capsys.readouterr().err
+    for threads in (1, 3):
+        monkeypatch.setattr(figure_workers.threading, "active_count", lambda: threads)
+        assert main(["run", "--duration", "0.01", "--out", str(tmp_path / "never")]) != 0
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / "never").exists()
 
 
 def test_oft_run_with_workers_writes_the_figures_of_its_result(tmp_path, monkeypatch, capsys):
