@@ -210,7 +210,7 @@ class BaseParameterRegressor(Regressor):
             return super()._along_trajectory(trajectory, t)
         wide = t[0] + h * np.arange(-2, t.size + 2)
         s = trajectory.evaluate(wide)
-        y = self.matrix(s.q, s.qd, s.qdd)
+        y = self._grid(s.q, s.qd, s.qdd)
         # (y₋₂ − 8y₋₁ + 8y₊₁ − y₊₂)/(12h), the same operations in the same order, in place
         y_dot = np.multiply(y[1:-3], 8)
         np.subtract(y[:-4], y_dot, out=y_dot)
@@ -218,6 +218,22 @@ class BaseParameterRegressor(Regressor):
         y_dot -= y[4:]
         y_dot /= 12 * h
         return y[2:-2], y_dot
+
+    def _grid(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """`matrix` on a long grid, read from the disk cache when this arm, these columns and
+        these (q, v, a) were computed before (`grid_cache`: keyed by exactly those bytes)."""
+        from . import grid_cache
+
+        if q.shape[0] < grid_cache.MIN_POINTS:
+            return self.matrix(q, v, a)
+        key = grid_cache.grid_key(self.robot.model.saveToString(), self.independent,
+                                  self.include_armature, q, v, a)
+        shape = (q.shape[0], self.num_joints, len(self.independent))
+        y = grid_cache.load_grid(key, shape)
+        if y is None:
+            y = self.matrix(q, v, a)
+            grid_cache.store_grid(key, y)
+        return y
 
     def along_trajectory_at(self, trajectory, index: int, spacing: float):
         """(sample, Y_d, Ẏ_d) at t = index · spacing: Y at the five grid points around t and
