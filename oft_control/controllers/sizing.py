@@ -10,7 +10,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from .gains import OFTGains
-from .stability import ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound
+from .stability import (ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound,
+                        one_blas_thread)
 
 log = logging.getLogger(__name__)
 
@@ -215,6 +216,7 @@ def friction_adaptation_gains(torque_limit, peak_required_torque, column_peaks,
     return (s.gamma_scale * s.share * margin / cols).ravel()
 
 
+@one_blas_thread
 def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float
                     ) -> np.ndarray:
     """Factors ≤ 1 per joint on (K_ϑ,i, K_σ,i) that give validated OFT gains the gain margin
@@ -241,6 +243,7 @@ def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: flo
     return scale
 
 
+@one_blas_thread
 def scale_adaptation_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float,
                                steps: int = 12) -> np.ndarray:
     """Factors ≤ 1 per parameter on Γ that give validated OFT gains the margin `margin` on Γ
@@ -322,6 +325,7 @@ def warn_adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, param
     return bound
 
 
+@one_blas_thread
 def required_sample_rate(gains, postures: ArmPostures, loop: SampledLoop,
                          margin: float) -> float:
     """The lowest sample rate, Hz, at which these gains keep the gain margin `margin` (the

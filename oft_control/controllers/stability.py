@@ -27,6 +27,21 @@ import numpy as np
 from ..errors import ConfigError
 
 
+def one_blas_thread(func):
+    """Run `func` with one BLAS/LAPACK thread: the loop's matrices are small (3n to 4n rows),
+    and on them the library's threads only contend (a 92 × 92 `eigvals` took 4× the CPU time
+    with the default threads as with one). threadpoolctl limits the libraries loaded when it
+    is entered, so scipy's own BLAS is loaded first. The answer does not change."""
+    @functools.wraps(func)
+    def limited(*args, **kwargs):
+        import scipy.linalg  # noqa: F401  (scipy's BLAS, loaded before the limit below)
+        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+        with threadpool_limits(1):
+            return func(*args, **kwargs)
+    return limited
+
+
 @dataclass(frozen=True)
 class SampledLoop:
     """The sampler a controller runs on.
@@ -205,6 +220,7 @@ class ArmPostures:
             return None
         return np.einsum("tip,p,tjp->tij", self.regressor, gamma, self.regressor)
 
+    @one_blas_thread
     def fastest_mode(self, weight, adaptation_gain=None):
         """The fastest linearised mode over the postures: (λ = ω², 1/s², posture index, joint
         shares, parameter shares or None) of (W + K_Γ) v = λ M v, W = diag(weight) (N·m/rad:
@@ -320,6 +336,7 @@ class LoopBound:
     adaptation_share: float = 0.0
 
 
+@one_blas_thread
 def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 3,
                         upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
     """g* of validated OFT gains (per-joint arrays) along `postures`: the whole-arm loop
@@ -357,6 +374,7 @@ def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candida
                      0.0 if param is None else float(param.sum()))
 
 
+@one_blas_thread
 def adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 5,
                      upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
     """g*_Γ of validated OFT gains along `postures` (with a regressor): the factor on every Γ_k

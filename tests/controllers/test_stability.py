@@ -320,3 +320,27 @@ def test_the_adaptive_bound_reads_the_models_columns_only():
     model = adaptation_gains_of_model(built, built.controller.gains)
     np.testing.assert_array_equal(model.adaptation_gain, full[:5])
     assert model_adaptation_postures(built).regressor.shape[2] == 5
+
+
+def test_the_bounds_run_on_one_blas_thread_with_the_same_answer():
+    """`one_blas_thread`: inside, every BLAS library threadpoolctl sees has 1 thread;
+    `arm_stability_bound` on a random 4-joint arm gives exactly
+    the factor of the same function run without the limit (`__wrapped__`)."""
+    from threadpoolctl import threadpool_info
+
+    from oft_control.controllers.stability import one_blas_thread
+
+    threads = one_blas_thread(lambda: [i["num_threads"] for i in threadpool_info()
+                                       if i["user_api"] == "blas"])()
+    assert threads and set(threads) == {1}
+    rng = np.random.default_rng(1)
+    r = rng.standard_normal((3, 4, 4))
+    m_inv = np.linalg.inv(r @ r.transpose(0, 2, 1) + 0.5 * np.eye(4))
+    postures = ArmPostures(np.arange(3.0), m_inv)
+    gains = OFTGains(k_damping=np.full(4, 2.0), k_stiffness=np.full(4, 2.0), sigma=SIGMA,
+                     filter_pole=np.full(4, A), filter_gain=np.full(4, B),
+                     adaptation_gain=np.ones(1), xi=0.2)
+    loop = SampledLoop(1e-3)
+    limited = arm_stability_bound(gains, postures, loop)
+    assert limited.factor == arm_stability_bound.__wrapped__(gains, postures, loop).factor
+    assert 0 < limited.factor < 1e6
