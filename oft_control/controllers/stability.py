@@ -35,7 +35,7 @@ def one_blas_thread(func):
     @functools.wraps(func)
     def limited(*args, **kwargs):
         import scipy.linalg  # noqa: F401  (scipy's BLAS, loaded before the limit below)
-        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+        from threadpoolctl import threadpool_limits
 
         with threadpool_limits(1):
             return func(*args, **kwargs)
