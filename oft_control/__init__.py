@@ -6,7 +6,6 @@ nothing in the process (no environment variable, no heavy import).
 """
 
 from ._lazy import attach
-
 from ._version import __version__  # noqa: F401
 
 _EXPORTS = {

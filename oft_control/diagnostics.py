@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .model.inertia import inertial_problems
 from .errors import ConfigError
+from .model.inertia import inertial_problems
 from .model.robot import Robot
 
 log = logging.getLogger(__name__)

@@ -8,7 +8,6 @@ import time
 from ..errors import ConfigError
 from .single import _median
 
-
 COMMAND_STAGES = ("build", "simulation", "saving")
 """The stages ``oft run`` prints in its "wall time" line (s), in order."""
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-
 BENCH_FORMAT = "oft_control.bench"
 """The ``format`` value of the JSON file ``oft bench --json`` writes."""
 

@@ -9,7 +9,6 @@ import numpy as np
 
 from .single import ROBOTS
 
-
 ONLINE_MODES = ("online", "online + prepare()", "precomputed")
 """Rows of `bench_online`: the reference evaluated inside `step`, evaluated by `prepare()`
 after τ is sent (timed apart), and read from a table built beforehand."""

@@ -9,8 +9,20 @@ import logging
 import sys
 
 from ..errors import OftError
-from . import (animate, bench, check, compare, excite, experiment, export, identify, plot, robots,
-               run, tune)
+from . import (
+    animate,
+    bench,
+    check,
+    compare,
+    excite,
+    experiment,
+    export,
+    identify,
+    plot,
+    robots,
+    run,
+    tune,
+)
 from .args import flag_hint
 from .run import format_summary  # noqa: F401  (public: the README test prints it)
 

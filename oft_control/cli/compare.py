@@ -6,8 +6,17 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..results.metrics import (FINAL_ERROR, MAX_ERROR_AFTER, PEAK_TORQUE_APPLIED, SATURATED_TIME,
-                               SETTLING_TIME, STATUS, THETA_HAT_FINAL, THETA_TRUE, TORQUE_LIMIT)
+from ..results.metrics import (
+    FINAL_ERROR,
+    MAX_ERROR_AFTER,
+    PEAK_TORQUE_APPLIED,
+    SATURATED_TIME,
+    SETTLING_TIME,
+    STATUS,
+    THETA_HAT_FINAL,
+    THETA_TRUE,
+    TORQUE_LIMIT,
+)
 
 COMPARE_FIGURES = ("error_envelopes.png", "torque_vs_limit.png")
 """The overlaid figures `oft compare` writes (drawn by `viz.comparison`)."""

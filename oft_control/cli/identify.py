@@ -81,8 +81,12 @@ def cmd_identify(args) -> int:
     import json
 
     from ..identification.log import read_log
-    from ..identification.outputs import (plant_table, run_options, write_identified_urdf,
-                                          write_theta0_file)
+    from ..identification.outputs import (
+        plant_table,
+        run_options,
+        write_identified_urdf,
+        write_theta0_file,
+    )
     from ..identification.pipeline import IdentifyOptions, identify
     from ..identification.report import format_report, report_dict
     from ..model.catalog import load_robot

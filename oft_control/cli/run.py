@@ -13,14 +13,14 @@ from pathlib import Path
 from ..errors import ConfigError
 from .animate import html_line
 from .args import (
-    add_setting_arguments,
-    run_spec_from_args,
     add_plant_arguments,
     add_robot_arguments,
     add_sensor_arguments,
+    add_setting_arguments,
     gain_names,
     gain_override,
     positive_float,
+    run_spec_from_args,
     seed,
     sensor_from_args,
 )
@@ -85,10 +85,18 @@ def cmd_run(args) -> int:
 def _run(args, workers) -> int:
     """``oft run`` with `workers` (`viz.figure_workers.FigureWorkers`) to draw the figures
     (None: --no-plots)."""
-    from ..experiments.run_spec import (build_run, fresh_result_dir, is_trajectory_file,
-                                        simulate_built)
-    from ..results.storage import (check_output_folder, claim_result_folder, folder_state,
-                                   save_result)
+    from ..experiments.run_spec import (
+        build_run,
+        fresh_result_dir,
+        is_trajectory_file,
+        simulate_built,
+    )
+    from ..results.storage import (
+        check_output_folder,
+        claim_result_folder,
+        folder_state,
+        save_result,
+    )
 
     spec = run_spec_from_args(args, "run", sensor=sensor_from_args(args, args.seed))
     trajectory = Path(str(spec.trajectory)).stem if is_trajectory_file(spec.trajectory) else (

@@ -16,16 +16,16 @@ from ..tuning.limits import (
     Q0_SPREAD_RAD,
 )
 from .args import (
-    add_setting_arguments,
-    run_spec_from_args,
     _sigterm_as_interrupt,
     add_plant_arguments,
     add_robot_arguments,
     add_sensor_arguments,
+    add_setting_arguments,
     bounded_int,
     non_negative_float,
     non_negative_int,
     positive_int,
+    run_spec_from_args,
     seed,
 )
 
@@ -125,8 +125,8 @@ def _tune(args) -> int:
     import shlex
 
     from ..tuning import study_folder
-    from ..tuning.report import check_out_path, settled, unsettled_reasons, write_outputs
     from ..tuning.monte_carlo import PlantUncertainty
+    from ..tuning.report import check_out_path, settled, unsettled_reasons, write_outputs
     from ..tuning.space import parse_override
     from ..tuning.study import TuneRequest, prepare, run_study
 
@@ -197,8 +197,8 @@ def _tune(args) -> int:
 
 def _verify(task, path: Path) -> int:
     """``oft tune --verify``: the preset's worst case on the Monte Carlo set."""
-    from ..tuning.verify import verify_preset
     from ..results.metrics import SETTLING_TIME
+    from ..tuning.verify import verify_preset
 
     s, metrics = verify_preset(task, path)
     settle = [m[SETTLING_TIME.key] for m in metrics]

@@ -10,8 +10,13 @@ import numpy as np
 
 from ..errors import ConfigError
 from .gains import OFTGains
-from .stability import (ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound,
-                        one_blas_thread)
+from .stability import (
+    ArmPostures,
+    SampledLoop,
+    adaptation_bound,
+    arm_stability_bound,
+    one_blas_thread,
+)
 
 log = logging.getLogger(__name__)
 

@@ -19,7 +19,6 @@ free), its smallest value over the postures the trajectory visits (`effective_in
 from __future__ import annotations
 
 import functools
-
 from dataclasses import dataclass
 
 import numpy as np

@@ -16,20 +16,26 @@ from typing import Any
 
 import numpy as np
 
-from ..model.engines import DEFAULT_ENGINE, engine_named
-from ..simulation.engine_run import check_engine
 from ..controllers import build_controller
-from ..model.variants import perturbed_plant
 from ..controllers.base import Controller
+from ..controllers.feasibility import check_feasibility
 from ..controllers.sampled import DiscreteStateController
 from ..errors import ConfigError, OftError
-from .spec import (GAIN_SIZES, ExperimentSpec, RunConfig, parse_experiment, run_spec_values,
-                   sensor_model)
-from ..controllers.feasibility import check_feasibility
-from ..regressor.base import Regressor
+from ..model.engines import DEFAULT_ENGINE, engine_named
 from ..model.robot import Robot
-from .run_spec import RunSpec, build_run, check_sampled_run
+from ..model.variants import perturbed_plant
+from ..regressor.base import Regressor
 from ..simulation import PinocchioPlant, SimulationOptions
+from ..simulation.engine_run import check_engine
+from .run_spec import RunSpec, build_run, check_sampled_run
+from .spec import (
+    GAIN_SIZES,
+    ExperimentSpec,
+    RunConfig,
+    parse_experiment,
+    run_spec_values,
+    sensor_model,
+)
 
 log = logging.getLogger(__name__)
 

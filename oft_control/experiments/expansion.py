@@ -68,7 +68,7 @@ def child_seed(seed: int, sample: int) -> int:
 
 def expand_runs(spec: ExperimentSpec) -> list[RunConfig]:
     """Every run of the experiment, in index order."""
-    from .spec import _apply_point, _substituted, sweep_points   # spec re-exports this module
+    from .spec import _apply_point, _substituted, sweep_points  # spec re-exports this module
 
     runs = []
     points = sweep_points(spec)

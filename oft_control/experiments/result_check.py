@@ -15,6 +15,7 @@ from ..errors import OftError
 from ..results.metrics import CHECKED_FIELDS, WALL_TIME
 from ..results.storage import compute_metrics, load_result
 
+
 def _same(a, b) -> bool:
     if a is None or b is None:       # summary.json writes NaN as null (strict JSON)
         other = b if a is None else a

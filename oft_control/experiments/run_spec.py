@@ -7,35 +7,51 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
-from typing import Any
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..controllers import (CONTROLLER_NAMES, bundled_preset, ControllerSetup, build_controller,
-                          controller_class, load_preset_file, preset_gains)
+from ..controllers import (
+    CONTROLLER_NAMES,
+    ControllerSetup,
+    build_controller,
+    bundled_preset,
+    controller_class,
+    load_preset_file,
+    preset_gains,
+)
 from ..controllers.base import Controller
+from ..controllers.feasibility import check_feasibility
+from ..controllers.preset_files import plant_record
 from ..controllers.sizing import GainSizing, margin_sized_gains
 from ..controllers.stability import ArmPostures, SampledLoop
 from ..errors import ConfigError
-from ..controllers.feasibility import check_feasibility
-from ..controllers.preset_files import plant_record
-from ..regressor.base_parameters import BaseParameterRegressor
+from ..model.catalog import load_robot
+from ..model.engines import engine_named
+from ..model.robot import Robot
 from ..regressor.base import Regressor
+from ..regressor.base_parameters import BaseParameterRegressor
 from ..regressor.two_link import TwoLinkRegressor
 from ..results.sim_result import SimResult
-from ..model.robot import Robot
-from ..model.catalog import load_robot
 from ..simulation import PinocchioPlant, SimulationOptions
-from ..model.engines import engine_named
 from ..simulation.engine_run import check_engine, simulate_on
 from ..simulation.plant import build_plant
+from ..trajectory import (
+    HOME_TRAJECTORY_NAME,
+    PAPER_TRAJECTORIES,
+    DesiredTrajectory,
+    home_trajectory,
+    paper_trajectory,
+)
+from .sampled_bounds import (  # noqa: F401
+    adaptation_gains_of_model,
+    check_sampled_run,
+    model_adaptation_postures,
+    sampled_stability_factor,
+)
 from .settings import RunSpec, options_settings
-from .sampled_bounds import (adaptation_gains_of_model, check_sampled_run,  # noqa: F401
-                             model_adaptation_postures, sampled_stability_factor)
-from ..trajectory import (HOME_TRAJECTORY_NAME, PAPER_TRAJECTORIES, DesiredTrajectory,
-                         home_trajectory, paper_trajectory)
 
 log = logging.getLogger(__name__)
 
@@ -159,8 +175,7 @@ def is_trajectory_file(name: str | None) -> bool:
 def _trajectory(spec: RunSpec, robot: Robot) -> tuple[str, DesiredTrajectory]:
     """The trajectory's resolved name and the trajectory (T1 on the two-link arm, else home;
     a user's file or waypoints fitted and checked against the position and velocity limits)."""
-    from ..trajectory_file import (check_limits, fit_spline, load_trajectory_file,
-                                   waypoint_samples)
+    from ..trajectory_file import check_limits, fit_spline, load_trajectory_file, waypoint_samples
 
     two_link = _is_two_link(robot)
     trajectory: Any        # a SplineTrajectory or a MultiSineTrajectory (a DesiredTrajectory)
@@ -345,8 +360,7 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) ->
     """The setup with friction columns appended to the regressor: Γ_f sized from the torque
     margins (`controllers.sizing.friction_adaptation_gains`), θ̂_f(0) = 0 (docs/theory.md §7)."""
     from ..controllers.sizing import friction_adaptation_gains
-    from ..regressor.friction import (FRICTION_COLUMNS, FrictionAwareRegressor,
-                                      friction_column_peaks)
+    from ..regressor.friction import FRICTION_COLUMNS, FrictionAwareRegressor, friction_column_peaks
 
     terms = [t.strip() for t in (spec.adapt_friction or "").split("+")]
     unknown = [t for t in terms if t not in FRICTION_COLUMNS]

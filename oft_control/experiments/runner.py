@@ -44,24 +44,34 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..results import atomic
 from ..errors import ConfigError, OftError
-from .build import build_experiment_run, validate_runs
-from .folder import ExperimentLock, check_owner, identity
-from .spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from ..progress import Progress
-from .result_check import checked_summary
-from ..results.metrics import (DURATION, FINAL_ERROR, FINAL_WINDOW_S, METRICS, PEAK_TORQUE_APPLIED,
-                               SATURATED_TIME, SETTLING_TIME, STATUS, TORQUE_LIMIT, index_cells)
+from ..results import atomic
+from ..results.metrics import (
+    DURATION,
+    FINAL_ERROR,
+    FINAL_WINDOW_S,
+    METRICS,
+    PEAK_TORQUE_APPLIED,
+    SATURATED_TIME,
+    SETTLING_TIME,
+    STATUS,
+    TORQUE_LIMIT,
+    index_cells,
+)
 from ..results.sim_result import SimResult
 from ..results.storage import is_result_folder, recover_results, save_result
 from ..simulation.engine_run import simulate_on
+from .build import build_experiment_run, validate_runs
+from .folder import ExperimentLock, check_owner, identity
+from .result_check import checked_summary
+from .spec import ExperimentSpec, RunConfig, expand_runs, load_experiment
 from .workers import bind_to_parent
 
 log = logging.getLogger(__name__)
@@ -153,7 +163,8 @@ def _outcomes(todo: list[RunConfig], source: str, workers: int, scheduler: str |
         return
     submit: Callable[..., Any]          # a concurrent or a Dask future
     if scheduler is not None:
-        from .dask_client import completed as dask_completed, connect
+        from .dask_client import completed as dask_completed
+        from .dask_client import connect
         client = connect(scheduler)      # deadlines: connection, handshake, first worker
         submit, close = lambda *a: client.submit(*a, pure=False), client.close
         completed = lambda fs: dask_completed(client, fs)  # noqa: E731 (stops without workers)

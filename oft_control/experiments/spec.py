@@ -48,14 +48,32 @@ from typing import Any
 from ..controllers import CONTROLLER_CLASSES
 from ..errors import MAX_SEED, ConfigError
 from ..toml_input import read_toml
-from .inputs import resolve_relative_paths
-# The typed sections and the runs (public import path: experiments.spec).
-from .sections import (FOLDER_NAME, GAIN_SIZES, MAX_LABEL_CHARS, MAX_RUNS, SECTIONS,
-                       ControllerSection, ExperimentSection, ExperimentSpec, MonteCarloSection,
-                       PerturbationSection, PlantSection, RobotSection, SensorSection,
-                       SimulationSection, TrajectorySection, _convert, _is_number, _section,
-                       run_spec_values, sensor_model)
 from .expansion import RunConfig, child_seed, expand_runs
+from .inputs import resolve_relative_paths
+
+# The typed sections and the runs (public import path: experiments.spec).
+from .sections import (
+    FOLDER_NAME,
+    GAIN_SIZES,
+    MAX_LABEL_CHARS,
+    MAX_RUNS,
+    SECTIONS,
+    ControllerSection,
+    ExperimentSection,
+    ExperimentSpec,
+    MonteCarloSection,
+    PerturbationSection,
+    PlantSection,
+    RobotSection,
+    SensorSection,
+    SimulationSection,
+    TrajectorySection,
+    _convert,
+    _is_number,
+    _section,
+    run_spec_values,
+    sensor_model,
+)
 
 __all__ = ["ControllerSection", "ExperimentSection", "ExperimentSpec", "GAIN_SIZES",
            "MAX_LABEL_CHARS", "MAX_RUNS", "MonteCarloSection", "PerturbationSection",

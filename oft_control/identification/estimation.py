@@ -108,8 +108,8 @@ def consistent_fit(model: IdentificationModel, stacked: Stacked, prior_full: np.
         start_theta: a θ whose friction part starts the solver (e.g. the OLS fit; clipped ≥ 0).
         regularisation: λ, (N·m)², ≥ 0.
     """
-    from scipy.optimize import least_squares
     import scipy.linalg
+    from scipy.optimize import least_squares
 
     nb, n = model.robot.num_bodies, model.num_joints
     n_pi = 10 * nb

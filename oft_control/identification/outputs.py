@@ -38,6 +38,7 @@ def _write_new(path: Path, text: str) -> Path:
 def identified_urdf_text(robot: Robot, parameters: np.ndarray) -> str:
     """The URDF text of `robot`'s file with the standard parameters π (10 per body)."""
     import xml.etree.ElementTree as ElementTree
+
     import pinocchio as pin
 
     from ..model.urdf_paths import package_search_dirs, resolve_mesh

@@ -30,8 +30,14 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..model.robot import Robot
-from .estimation import (DEFAULT_REGULARISATION, POOR_EXCITATION_PCT, ConsistentFit,
-                         LeastSquares, consistent_fit, least_squares_fit)
+from .estimation import (
+    DEFAULT_REGULARISATION,
+    POOR_EXCITATION_PCT,
+    ConsistentFit,
+    LeastSquares,
+    consistent_fit,
+    least_squares_fit,
+)
 from .filtering import DEFAULT_CUTOFF_HZ, FilteredLog, filter_log
 from .log import TorqueLog
 from .model import DEFAULT_FRICTION_COLUMNS, IdentificationModel

@@ -27,7 +27,6 @@ from ..experiments.run_spec import RunSpec, build_run, simulate_built
 from ..results.sim_result import SimResult
 from .log import TorqueLog
 
-
 FEEDFORWARD_COLUMNS = "viscous+coulomb+rotor_inertia"
 """The controller's friction-aware columns when it is given an identified feedforward."""
 

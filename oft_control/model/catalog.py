@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import logging
-
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -139,8 +138,7 @@ def load_urdf(path: Path, name: str | None = None, package_dirs: tuple[Path, ...
         reference_posture: the SRDF posture that is the reference (home) posture.
         rotor_parameters: whether to read rotor inertias (armature) from the SRDF.
     """
-    from .urdf import (_one_line, captured_stderr, check_finite_limits, first_error_line,
-                            read_urdf)
+    from .urdf import _one_line, captured_stderr, check_finite_limits, first_error_line, read_urdf
 
     info = read_urdf(Path(path), tuple(Path(d) for d in package_dirs), use_cache=True)
     name = name or info.path.stem

@@ -48,9 +48,18 @@ from numba import njit
 
 from .._compiled_cache import ensure_fresh
 from ..errors import ConfigError
-from .friction_terms import (COEFFICIENTS, DEFAULT_SMOOTHING, FLAT_FIELDS,  # noqa: F401
-                             FRICTION_TERMS, FRICTION_TERMS_TABLE, Coefficient, FrictionTerm,
-                             coefficient_named, parse_model)
+from .friction_terms import (  # noqa: F401
+    COEFFICIENTS,
+    DEFAULT_SMOOTHING,
+    FLAT_FIELDS,
+    FRICTION_TERMS,
+    FRICTION_TERMS_TABLE,
+    Coefficient,
+    FrictionTerm,
+    coefficient_named,
+    parse_model,
+)
+
 
 @dataclass(frozen=True, eq=False)
 class JointFriction:

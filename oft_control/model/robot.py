@@ -14,7 +14,6 @@ import pinocchio as pin
 
 from ..errors import ConfigError, format_vector
 
-
 log = logging.getLogger(__name__)
 
 

@@ -9,8 +9,8 @@ urdfdom's C++ stderr noise followed by a bare ``ValueError``.
 from __future__ import annotations
 
 import contextlib
-import logging
 import io
+import logging
 import math
 import os
 import stat

@@ -50,7 +50,7 @@ def base_decomposition(stacked: np.ndarray, rank_tol: float):
     cached = _read_decomposition(path, stacked.shape[1])
     if cached is not None:
         return cached
-    import scipy.linalg       # here: a two-link run never needs scipy (≈ 0.3 s to import)
+    import scipy.linalg  # here: a two-link run never needs scipy (≈ 0.3 s to import)
 
     r, perm = scipy.linalg.qr(stacked, mode="r", pivoting=True)   # Q is not needed
     diag = np.abs(np.diag(r))

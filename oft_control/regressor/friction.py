@@ -22,9 +22,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..model.friction import DEFAULT_SMOOTHING, JointFriction
-from .base import Regressor
 from ..model.robot import Robot
-
+from .base import Regressor
 
 FRICTION_COLUMNS = ("viscous", "coulomb", "rotor_inertia")
 """The friction-aware regressor's column blocks (``--adapt-friction`` terms), in θ order: the

@@ -4,13 +4,11 @@ derivative (docs/theory.md §2).
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..errors import ConfigError
 from ..model.robot import Robot
 from .base import Regressor, _as_batch
-
 
 GRAVITY = 9.81
 """Gravity acceleration of the two-link closed-form model, m/s² (Pinocchio's default)."""

@@ -16,8 +16,16 @@ import numpy as np
 from numba import njit
 
 from .._compiled_cache import ensure_fresh
-from .metrics import (AFTER, FINAL, LAST_ABOVE, PEAK_CMD, SAMPLES, SATURATED,
-                      SETTLE_TOLERANCE_RAD, SUM_SQ)
+from .metrics import (
+    AFTER,
+    FINAL,
+    LAST_ABOVE,
+    PEAK_CMD,
+    SAMPLES,
+    SATURATED,
+    SETTLE_TOLERANCE_RAD,
+    SUM_SQ,
+)
 
 ensure_fresh()   # numba's cache of this file: today's metrics layout
 

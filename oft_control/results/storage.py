@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import atomic
 from ..errors import ResultError
+from . import atomic
 from .metrics import SETTLE_TOLERANCE_RAD, compute_metrics  # noqa: F401  (re-exported)
 from .sim_result import _ARRAYS, SimResult
-
 
 RESULT_MARKER = "oft_control.result"
 """The ``format`` value in ``summary.json`` that identifies a results folder."""

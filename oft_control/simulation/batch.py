@@ -30,16 +30,24 @@ import numpy as np
 
 from ..controllers.base import Controller
 from ..errors import ConfigError
-from ..results.metrics import PEAK_CMD, metrics_from_accumulators
-from ..regressor.base import Regressor
-from ..results.sim_result import SimResult
 from ..model.robot import Robot
+from ..regressor.base import Regressor
+from ..results.metrics import PEAK_CMD, metrics_from_accumulators
+from ..results.sim_result import SimResult
 from .options import SimulationOptions
 from .plan import Plan, RawRun, check_compatible, initial_conditions, make_plan, new_raw
 from .plant import PinocchioPlant, as_plant
-from .run import (build_result, check_step, choose_backend, controller_function,
-                  integrate_numpy, lag_function, post_sample_function, reference_rows,
-                  run_status)
+from .run import (
+    build_result,
+    check_step,
+    choose_backend,
+    controller_function,
+    integrate_numpy,
+    lag_function,
+    post_sample_function,
+    reference_rows,
+    run_status,
+)
 from .sensor import MeasurementNoise
 
 log = logging.getLogger(__name__)

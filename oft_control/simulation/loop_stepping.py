@@ -26,8 +26,13 @@ from .loop_numpy import NumpyLoop, State
 from .options import SimulationOptions
 from .plan import check_compatible, initial_conditions, make_plan, new_raw
 from .plant import PinocchioPlant
-from .run import (_num_parameters, build_result, controller_function, post_sample_function,
-                  reference_rows)
+from .run import (
+    _num_parameters,
+    build_result,
+    controller_function,
+    post_sample_function,
+    reference_rows,
+)
 from .sensor import MeasurementNoise
 
 log = logging.getLogger(__name__)

@@ -10,8 +10,8 @@ import numpy as np
 
 from ..controllers.base import Controller, OracleController, ReferenceSample
 from ..errors import ConfigError
-from ..results.metrics import new_accumulators, window_starts
 from ..model.robot import Robot
+from ..results.metrics import new_accumulators, window_starts
 from .options import SimulationOptions
 from .sensor import MeasurementNoise, quantize
 

@@ -31,10 +31,10 @@ import numpy as np
 
 from ..controllers.base import Controller, OracleController, ReferenceSample
 from ..errors import ConfigError, format_vector
-from ..results.provenance import package_version, robot_files_digest
-from ..regressor.base import Regressor
-from ..results.sim_result import SimResult
 from ..model.robot import Robot
+from ..regressor.base import Regressor
+from ..results.provenance import package_version, robot_files_digest
+from ..results.sim_result import SimResult
 from .loop_numpy import NumpyLoop, State
 from .options import SimulationOptions
 from .plan import Plan, RawRun, check_compatible, initial_conditions, make_plan, new_raw

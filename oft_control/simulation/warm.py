@@ -41,12 +41,12 @@ def warm() -> float:
     the wall time, s."""
     import numpy as np
 
-    from ..results.accumulators import accumulate
-    from ..results.metrics import new_accumulators
     from ..controllers.adaptive_oft import AdaptiveOFT
     from ..controllers.presets import two_link_preset
     from ..model.catalog import load_robot
     from ..regressor.two_link import TwoLinkRegressor
+    from ..results.accumulators import accumulate
+    from ..results.metrics import new_accumulators
     from ..trajectory import paper_trajectory
     from .options import SimulationOptions
     from .run import simulate

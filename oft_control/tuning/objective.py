@@ -46,8 +46,14 @@ from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 from ..model.engines import engine_named
-from ..results.metrics import (FINAL_ERROR, MAX_ERROR_AFTER, PEAK_TORQUE_CMD, SATURATED_FRACTION,
-                               SETTLING_TIME, TORQUE_LIMIT)
+from ..results.metrics import (
+    FINAL_ERROR,
+    MAX_ERROR_AFTER,
+    PEAK_TORQUE_CMD,
+    SATURATED_FRACTION,
+    SETTLING_TIME,
+    TORQUE_LIMIT,
+)
 
 if TYPE_CHECKING:
     from concurrent.futures import ProcessPoolExecutor
@@ -165,9 +171,12 @@ class StabilityCheck:
         if self.built.postures is None:
             return {}
         from ..controllers.stability import adaptation_bound
-        from ..experiments.sampled_bounds import (adaptation_gains_of_model,
-                                                  model_adaptation_postures, sampled_loop,
-                                                  sampled_stability_factor)
+        from ..experiments.sampled_bounds import (
+            adaptation_gains_of_model,
+            model_adaptation_postures,
+            sampled_loop,
+            sampled_stability_factor,
+        )
 
         built = self.built
         postures = self._postures

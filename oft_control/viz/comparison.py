@@ -18,9 +18,9 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from .plots import colours, joint_grid, joint_units, tolerance_text  # noqa: E402
-from ..results.storage import SETTLE_TOLERANCE_RAD, load_result  # noqa: E402
 from ..results.metrics import FINAL_ERROR, SATURATED_TIME  # noqa: E402
+from ..results.storage import SETTLE_TOLERANCE_RAD, load_result  # noqa: E402
+from .plots import colours, joint_grid, joint_units, tolerance_text  # noqa: E402
 
 COMPARISON_FIGURES = ("error_envelopes.png", "torque_vs_limit.png", "theta_convergence.png")
 MAX_CURVES = 12

@@ -20,11 +20,11 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from ..results.storage import SETTLE_TOLERANCE_RAD, compute_metrics  # noqa: E402
-from ..results.sim_result import SimResult  # noqa: E402
 from ..results.metrics import SATURATED_FRACTION, SATURATED_TIME, SETTLING_TIME  # noqa: E402
-
+from ..results.sim_result import SimResult  # noqa: E402
+from ..results.storage import SETTLE_TOLERANCE_RAD, compute_metrics  # noqa: E402
 from .figure_workers import FIGURE_NAMES, SMALL_MULTIPLES_MAX  # noqa: E402
+
 REPRESENTATIVE_TRACES = 4
 """Parameters whose normalised error changed most (the most excited) drawn as lines when p is
 large."""

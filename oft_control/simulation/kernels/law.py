@@ -7,8 +7,24 @@ import numpy as np
 from numba import njit
 
 from ...model.friction import friction_torque_flat
-from .layout import (ADAPTIVE, B, CHUNK, D, FRICTION, N, O_FRIC, O_NOISE, O_REF, P, S_QSTEP, WR,
-                     W_HIST, W_Q, W_QM, _wo)
+from .layout import (
+    ADAPTIVE,
+    CHUNK,
+    FRICTION,
+    O_FRIC,
+    O_NOISE,
+    O_REF,
+    S_QSTEP,
+    W_HIST,
+    W_Q,
+    W_QM,
+    WR,
+    B,
+    D,
+    N,
+    P,
+    _wo,
+)
 
 
 @njit(cache=True)

@@ -6,8 +6,28 @@ import numpy as np
 from numba import njit
 
 from ...results.accumulators import accumulate_sample
-from .layout import (B, K_AFTER, K_FINAL, N, NZ, O_LOG, O_LOGK, O_MET, O_REF, S_TOL, WL, WM, WR,
-                     W_NROW, W_Q, W_TC, W_TX, W_V, W_Z, _wo)
+from .layout import (
+    K_AFTER,
+    K_FINAL,
+    NZ,
+    O_LOG,
+    O_LOGK,
+    O_MET,
+    O_REF,
+    S_TOL,
+    W_NROW,
+    W_Q,
+    W_TC,
+    W_TX,
+    W_V,
+    W_Z,
+    WL,
+    WM,
+    WR,
+    B,
+    N,
+    _wo,
+)
 
 
 @njit(cache=True)

@@ -8,10 +8,44 @@ from numba import njit
 
 from ...results.metrics import SETTLE_TOLERANCE_RAD
 from .law import _control, _read_sensor
-from .layout import (ADAPTIVE, B, CHUNK, CONFIG, D, HOLD_REF, LOG_EVERY, M, N, NZ, O_NOISE, O_PAR,
-                     O_REF, O_W, P, SCALARS, STEPS, S_H, WORK_OFFSETS, WP, WR, WW, W_E, W_Q, W_QM,
-                     W_TC, W_TE, W_TF, W_TH, W_TX, W_Z, W_ZD, W_ZS, _wo, member_parameters,
-                     work_offsets)
+from .layout import (
+    ADAPTIVE,
+    CHUNK,
+    CONFIG,
+    HOLD_REF,
+    LOG_EVERY,
+    NZ,
+    O_NOISE,
+    O_PAR,
+    O_REF,
+    O_W,
+    S_H,
+    SCALARS,
+    STEPS,
+    W_E,
+    W_Q,
+    W_QM,
+    W_TC,
+    W_TE,
+    W_TF,
+    W_TH,
+    W_TX,
+    W_Z,
+    W_ZD,
+    W_ZS,
+    WORK_OFFSETS,
+    WP,
+    WR,
+    WW,
+    B,
+    D,
+    M,
+    N,
+    P,
+    _wo,
+    member_parameters,
+    work_offsets,
+)
 from .steps import _finish_z
 
 

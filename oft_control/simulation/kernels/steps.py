@@ -7,9 +7,44 @@ import numpy as np
 from numba import njit
 
 from .law import _control, _plant_input, _read_sensor
-from .layout import (B, FRICTION, HOLD_REF, KEEP_LOG, LOG_EVERY, M, N, NZ, O_PAR, O_PL, O_REF, O_W,
-                     P, STEPS, STREAMING, S_BOUND, S_H, WP, WR, WW, W_A, W_ALIVE, W_E, W_LAST, W_Q,
-                     W_QM, W_TC, W_TE, W_TF, W_TH, W_TX, W_V, W_Z, W_ZD, W_ZS, _wo)
+from .layout import (
+    FRICTION,
+    HOLD_REF,
+    KEEP_LOG,
+    LOG_EVERY,
+    NZ,
+    O_PAR,
+    O_PL,
+    O_REF,
+    O_W,
+    S_BOUND,
+    S_H,
+    STEPS,
+    STREAMING,
+    W_A,
+    W_ALIVE,
+    W_E,
+    W_LAST,
+    W_Q,
+    W_QM,
+    W_TC,
+    W_TE,
+    W_TF,
+    W_TH,
+    W_TX,
+    W_V,
+    W_Z,
+    W_ZD,
+    W_ZS,
+    WP,
+    WR,
+    WW,
+    B,
+    M,
+    N,
+    P,
+    _wo,
+)
 from .observe import _accumulate, _log_row
 
 

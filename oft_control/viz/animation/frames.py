@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, ResultError, RobotLoadError
-from ...results.sim_result import SimResult
-from ...model.robot import Robot
 from ...model.catalog import load_robot
+from ...model.robot import Robot
+from ...results.sim_result import SimResult
 
 log = logging.getLogger(__name__)
 

@@ -10,7 +10,6 @@ import numpy as np
 
 from ...errors import RobotLoadError
 from ...model.robot import Robot
-
 from .options import DEFAULT_MESH_RGBA, FLOOR_LINE_RGB, FLOOR_RGB, LINK_PALETTE
 
 log = logging.getLogger(__name__)

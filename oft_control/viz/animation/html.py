@@ -7,8 +7,8 @@ import logging
 from pathlib import Path
 
 from ...errors import ConfigError
-from ...results.sim_result import SimResult
 from ...model.robot import Robot
+from ...results.sim_result import SimResult
 from .frames import resolve_robots
 from .geometry import visual_models
 from .options import AnimationOptions

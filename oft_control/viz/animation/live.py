@@ -23,8 +23,14 @@ from ...model.robot import Robot
 from .camera import _set_camera, fit_camera
 from .frames import tip_frame_name
 from .geometry import _add_geometry, _floor, _tube, link_colour, visual_models
-from .options import (DESIRED_PATH_DASH, DESIRED_PATH_RGB, GHOST_RGBA, PATH_WIDTH, ROOT,
-                      AnimationOptions)
+from .options import (
+    DESIRED_PATH_DASH,
+    DESIRED_PATH_RGB,
+    GHOST_RGBA,
+    PATH_WIDTH,
+    ROOT,
+    AnimationOptions,
+)
 from .scene import _css
 from .tracks import pose_layer
 

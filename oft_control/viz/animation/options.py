@@ -6,7 +6,6 @@ import logging
 import math
 from dataclasses import dataclass
 
-
 from ...errors import ConfigError
 
 log = logging.getLogger(__name__)

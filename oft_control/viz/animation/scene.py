@@ -14,8 +14,17 @@ from ...model.robot import Robot
 from ...results.sim_result import SimResult
 from .camera import CameraView, _set_camera, fit_camera, lane_axis, view_direction
 from .geometry import _add_geometry, _floor, _tube, link_colour, visual_models
-from .options import (DESIRED_PATH_DASH, DESIRED_PATH_RGB, GHOST_RGBA, MAX_RUNS, PATH_WIDTH,
-                      ROOT, RUN_PALETTE, TIP_PATH_RGB, AnimationOptions)
+from .options import (
+    DESIRED_PATH_DASH,
+    DESIRED_PATH_RGB,
+    GHOST_RGBA,
+    MAX_RUNS,
+    PATH_WIDTH,
+    ROOT,
+    RUN_PALETTE,
+    TIP_PATH_RGB,
+    AnimationOptions,
+)
 from .tracks import Layer, check_shared_clock, make_track, page_frames, pose_layer
 
 log = logging.getLogger(__name__)
