@@ -82,6 +82,7 @@ def cmd_identify(args) -> int:
 
     from ..identification.log import read_log
     from ..identification.outputs import (
+        adapt_friction_options,
         plant_table,
         run_options,
         write_identified_urdf,
@@ -117,7 +118,8 @@ def cmd_identify(args) -> int:
     (out / "plant.toml").write_text(
         "# the identified plant (oft identify); [plant] of an experiment file\n"
         + plant_table("identified.urdf" if urdf else None, friction, armature))
-    write_theta0_file(out / "theta0.json", robot, identified, source=str(args.log))
+    theta0 = write_theta0_file(out / "theta0.json", robot, identified, source=str(args.log),
+                               friction=friction, armature=armature)
     if not args.no_plots:
         from ..viz.identification import save_torque_figure
         t, measured, _ = found.held_out()
@@ -130,4 +132,7 @@ def cmd_identify(args) -> int:
     print(f"results             {out}")
     print(f"oft run options     --theta0-file {out / 'theta0.json'} "
           + run_options(str(urdf) if urdf else None, friction, armature))
+    adapt = adapt_friction_options(json.loads(theta0.read_text()))
+    if adapt:
+        print(f"and to adapt them   {adapt} (θ̂_f(0) from theta0.json)")
     return 0

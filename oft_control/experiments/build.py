@@ -108,13 +108,13 @@ def build_experiment_run(run: RunConfig, source: str = "<experiment>",
     plant = PinocchioPlant(body, built.plant.friction, built.plant.actuator_time_constant)
     theta_nominal = regressor.true_parameters(nominal)
     scale = sim.theta0_scale if ctrl.model_scale is None else ctrl.model_scale
-    theta_model = (np.array(built.setup.theta_model, float)
-                   if sim.theta0_file is not None and ctrl.model_scale is None
+    from_file = sim.theta0_file is not None and ctrl.model_scale is None
+    theta_model = (np.array(built.setup.theta_model, float) if from_file
                    else scale * theta_nominal)
     sensor = sensor_model(spec.sensor, run.seed)
     period = 1.0 / sensor.sample_rate_hz if sensor.sample_rate_hz else built.options.dt
-    if ctrl.adapt_friction:                 # θ̂_f(0) = 0 whatever the scale (docs/theory.md §7)
-        theta_model[built.regressor.num_parameters:] = 0.0
+    if ctrl.adapt_friction and not from_file:   # θ̂_f(0) = 0 whatever the scale (theory §7);
+        theta_model[built.regressor.num_parameters:] = 0.0   # a θ̂(0) file gives its own
     setup = dataclasses.replace(built.setup, theta_model=theta_model, sample_period=period)
     try:
         controller = build_controller(ctrl.name, setup, _arrays(ctrl.gains), ctrl.gain_scale)

@@ -51,7 +51,7 @@ from .sampled_bounds import (  # noqa: F401
     model_adaptation_postures,
     sampled_stability_factor,
 )
-from .settings import RunSpec, options_settings
+from .settings import RUN_SETTINGS, RunSpec, options_settings
 
 log = logging.getLogger(__name__)
 
@@ -116,11 +116,14 @@ def build_run(spec: RunSpec) -> BuiltRun:
     regressor, gains, theta = _model(spec, robot, trajectory, peak, loop, postures)
     period = (1.0 / spec.sensor.sample_rate_hz if spec.sensor.sample_rate_hz
               else options.effective_dt)
-    theta0 = (load_theta0_file(spec.theta0_file, regressor, robot) if spec.theta0_file
-              else spec.theta0_scale * theta)
+    file = load_theta0_file(spec.theta0_file, regressor, robot) if spec.theta0_file else None
+    theta0 = file.model if file is not None else spec.theta0_scale * theta
     setup = ControllerSetup(regressor, trajectory, gains, theta0, period)
     if spec.adapt_friction:
-        setup = friction_setup(setup, spec, robot, peak)
+        setup = friction_setup(setup, spec, robot, peak, file)
+    elif file is not None and file.friction:
+        log.info("θ̂(0) file %s: its %d friction entries are used with --adapt-friction only",
+                 spec.theta0_file, len(file.friction))
     controller = build_controller(spec.controller, setup, spec.gains)
     warn_broken_conditions(getattr(controller, "gains", None), spec)
     built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
@@ -224,10 +227,27 @@ def controller_regressor(robot: Robot) -> Regressor:
     return TwoLinkRegressor() if _is_two_link(robot) else BaseParameterRegressor(robot)
 
 
-def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> np.ndarray:
-    """θ̂(0) from a JSON file ``{"parameter_names": [...], "theta": [...]}`` whose names are
-    the regressor's, in order (``oft identify`` writes such files)."""
+@dataclass(frozen=True)
+class Theta0File:
+    """A θ̂(0) file read for a controller's regressor (`load_theta0_file`)."""
+
+    model: np.ndarray
+    """θ̂(0) of the regressor's own parameters, in its order."""
+    friction: dict[str, float]
+    """θ̂_f(0) of friction columns: ``<joint>.<column>`` → f_v (N·m·s/rad), f_c (N·m) or J_m
+    (kg·m²); `friction_setup` starts the ``--adapt-friction`` columns from them."""
+    coulomb_smoothing: float | None = None
+    """ε (rad/s) of the Coulomb entries' tanh(q̇/ε), when the file says."""
+
+
+def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0File:
+    """θ̂(0) from a JSON file ``{"parameter_names": [...], "theta": [...]}`` whose names begin
+    with the regressor's, in order, optionally followed by friction-column entries
+    ``<joint>.viscous``, ``<joint>.coulomb``, ``<joint>.rotor_inertia`` (``oft identify``
+    writes such files; ``coulomb_smoothing`` may give ε of the Coulomb entries)."""
     import json
+
+    from ..regressor.friction import FRICTION_COLUMNS
 
     where = str(path)
     try:
@@ -239,8 +259,10 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> np.ndarra
     if not isinstance(doc, dict) or not {"parameter_names", "theta"} <= set(doc):
         raise ConfigError("a θ̂(0) file needs the keys 'parameter_names' and 'theta'",
                           where=where, valid=["parameter_names", "theta"])
-    names, expected = list(doc["parameter_names"]), list(regressor.parameter_names)
-    if names != expected:
+    if not isinstance(doc["parameter_names"], list) or not isinstance(doc["theta"], list):
+        raise ConfigError("parameter_names and theta of a θ̂(0) file are lists", where=where)
+    names, expected = [str(n) for n in doc["parameter_names"]], list(regressor.parameter_names)
+    if names[:len(expected)] != expected:
         first = next((k for k, (a, b) in enumerate(zip(names, expected)) if a != b),
                      min(len(names), len(expected)))
         raise ConfigError(f"the file has {len(names)} parameters, the controller's regressor of "
@@ -249,11 +271,33 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> np.ndarra
                           f"{expected[first] if first < len(expected) else 'none'!r} (a file "
                           f"for another robot or model?)", where=where,
                           value=len(names), valid=len(expected))
-    theta = np.asarray(doc["theta"], dtype=float)
-    if theta.shape != (len(expected),) or not np.all(np.isfinite(theta)):
-        raise ConfigError(f"theta needs {len(expected)} finite numbers; got "
-                          f"{np.asarray(doc['theta']).shape} values", where=where)
-    return theta
+    try:
+        theta = np.asarray(doc["theta"], dtype=float)
+    except (TypeError, ValueError):
+        theta = np.array([np.nan])
+    if theta.shape != (len(names),) or not np.all(np.isfinite(theta)):
+        raise ConfigError(f"theta needs {len(names)} finite numbers (one per parameter name); "
+                          f"got {np.asarray(doc['theta'], dtype=object).shape} values",
+                          where=where)
+    valid = [f"{j}.{c}" for c in FRICTION_COLUMNS for j in robot.joint_names]
+    extra = dict(zip(names[len(expected):], theta[len(expected):].tolist()))
+    for name, value in extra.items():
+        if name not in valid:
+            raise ConfigError(f"entry {name!r} after the regressor's {len(expected)} parameters "
+                              f"is not a friction column of {robot.name}; valid: "
+                              f"<joint>.<column> with a joint of {robot.joint_names} and a "
+                              f"column of {list(FRICTION_COLUMNS)}", where=where, value=name)
+        if value < 0:
+            raise ConfigError(f"{name} = {value:g} must be ≥ 0 (a friction coefficient or "
+                              f"rotor inertia)", where=where, value=value)
+    if len(extra) != len(names) - len(expected):
+        raise ConfigError("a friction entry is named twice", where=where)
+    eps = doc.get("coulomb_smoothing")
+    if eps is not None and (isinstance(eps, bool) or not isinstance(eps, (int, float))
+                            or not np.isfinite(eps) or eps <= 0):
+        raise ConfigError(f"coulomb_smoothing = {eps!r} must be a number > 0 (rad/s)",
+                          where=where, value=eps)
+    return Theta0File(theta[:len(expected)], extra, None if eps is None else float(eps))
 
 
 def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | None = None,
@@ -261,6 +305,15 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
     base parameters and margin-sized gains on any other (within the sampled-data bound along
     the plant's `postures` when `loop` is sampled); a preset file replaces the gains."""
+    if spec.sizing_omega is not None:
+        problem = RUN_SETTINGS["sizing_omega"].problem(spec.sizing_omega)
+        given = ("the two-link arm's gains are its presets'" if _is_two_link(robot)
+                 else "a preset file gives the gains" if spec.preset_file is not None else None)
+        if problem or given:
+            raise ConfigError(f"sizing_omega = {spec.sizing_omega!r} rad/s: "
+                              + (problem or f"it sizes the margin-sized gains, and {given}; "
+                                            f"leave --sizing-omega out or change gains with "
+                                            f"--gain"), value=spec.sizing_omega)
     if _is_two_link(robot):
         regressor: Regressor = controller_regressor(robot)
         gains = None
@@ -283,7 +336,9 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
         inertia = np.diag(robot.mass_matrix(trajectory.offset))
         if postures is not None:       # Γ sized within the adaptive loop's bound as well
             postures = postures.with_regressor(regressor, trajectory)
-        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, GainSizing(),
+        sizing = (GainSizing() if spec.sizing_omega is None
+                  else GainSizing(omega=spec.sizing_omega))
+        gains = margin_sized_gains(robot.effort_limit, peak, inertia, theta, sizing,
                                    loop=loop, postures=postures)
     return regressor, gains, theta
 
@@ -356,9 +411,11 @@ def resolve_path(path: str) -> Path:
     return Path(path)
 
 
-def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) -> ControllerSetup:
+def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak,
+                   theta0_file: Theta0File | None = None) -> ControllerSetup:
     """The setup with friction columns appended to the regressor: Γ_f sized from the torque
-    margins (`controllers.sizing.friction_adaptation_gains`), θ̂_f(0) = 0 (docs/theory.md §7)."""
+    margins (`controllers.sizing.friction_adaptation_gains`), θ̂_f(0) = 0 (docs/theory.md §7)
+    or, for the entries a θ̂(0) file gives, the file's (``oft identify`` writes them)."""
     from ..controllers.sizing import friction_adaptation_gains
     from ..regressor.friction import FRICTION_COLUMNS, FrictionAwareRegressor, friction_column_peaks
 
@@ -383,8 +440,20 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak) ->
         gamma_f = friction_adaptation_gains(robot.effort_limit, peak, peaks)
         gamma = np.concatenate([np.broadcast_to(gamma, (p,)), gamma_f])
     gains = gains.with_values(adaptation_gain=gamma)
-    theta = np.concatenate([setup.theta_model, np.zeros(reg.num_parameters
-                                                        - setup.regressor.num_parameters)])
+    given = {} if theta0_file is None else theta0_file.friction
+    names = reg.parameter_names[setup.regressor.num_parameters:]
+    theta = np.concatenate([setup.theta_model, [given.get(name, 0.0) for name in names]])
+    if given:
+        used = [name for name in names if name in given]
+        log.info("θ̂_f(0) from %s: %d of the %d friction entries (the others start at 0)",
+                 spec.theta0_file, len(used), len(names))
+        eps = theta0_file.coulomb_smoothing if theta0_file is not None else None
+        if (eps is not None and set(used) & set(reg.coulomb_names)
+                and not np.isclose(eps, reg.coulomb_smoothing)):
+            log.warning("the θ̂(0) file's Coulomb entries are for tanh(q̇/ε) with ε = %g rad/s, "
+                        "the controller's Coulomb columns use ε = %g rad/s (coulomb_smoothing "
+                        "of RunSpec or [[controllers]]): set it to %g to start from the "
+                        "identified model", eps, reg.coulomb_smoothing, eps)
     return ControllerSetup(reg, setup.trajectory, gains, theta, setup.sample_period)
 
 

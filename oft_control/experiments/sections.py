@@ -153,7 +153,7 @@ ControllerSection: Any = _section_class(
     "gain preset), preset_file (a preset file, e.g. written by ``oft tune``, whose gains\n"
     "replace the default OFT gains; relative to the experiment file), model_scale (θ̂(0) or\n"
     "fixed model = scale · θ_nominal), gains (absolute values by name), gain_scale (factors by\n"
-    "gain name), adapt_friction, coulomb_smoothing.")
+    "gain name), adapt_friction, coulomb_smoothing, sizing_omega.")
 """``[[controllers]]``: an entry's own keys and the controllers' run settings."""
 
 

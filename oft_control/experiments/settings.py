@@ -198,6 +198,9 @@ class RunSpec:
             ``+`` from ``viscous``, ``coulomb``, ``rotor_inertia`` (None: the paper's law);
             their Γ is sized from the torque margins and their θ̂(0) is 0.
         coulomb_smoothing: ε of the Coulomb column tanh(q̇_d/ε), rad/s.
+        sizing_omega: ω of the margin sizing's inertia cap K_i ≤ M_ii ω²/(B_i + σ), rad/s
+            (None: `GainSizing`'s 80); margin-sized gains only (not the two-link presets,
+            a preset file or ``gains``).
         preset_file: a preset file (`controllers.preset_files`) whose gains replace the
             preset's; ``oft run`` warns when it was tuned for something else.
         package_dirs: folders searched first for ``package://`` meshes (ROS packages).
@@ -288,6 +291,12 @@ class RunSpec:
         toml="controllers.adapt_friction", toml_kind="str")
     coulomb_smoothing: float = setting(
         "float", 0.01, unit="rad/s", bound="> 0", toml="controllers.coulomb_smoothing")
+    sizing_omega: float | None = setting(
+        "float", None, unit="rad/s", bound="> 0", flag="--sizing-omega", metavar="RAD_S",
+        commands=("run",), toml="controllers.sizing_omega",
+        help="ω of the margin-sized gains' inertia cap K_i ≤ M_ii ω²/(B_i + σ), rad/s "
+             "(default 80; not for the two-link presets or a preset file): lower is gentler "
+             "feedback, e.g. the second pass of an identification")
     preset_file: str | None = setting(
         "str", None, flag="--preset-file", metavar="FILE", commands=("run",),
         toml="controllers.preset_file", path=True,

@@ -164,19 +164,49 @@ def _toml_list(values) -> str:
     return "[" + ", ".join(f"{float(v):.6g}" for v in np.asarray(values).ravel()) + "]"
 
 
-def theta0_document(robot: Robot, identified: Robot, source: str = "") -> dict:
+def theta0_document(robot: Robot, identified: Robot, source: str = "", friction=None,
+                    armature=None) -> dict:
     """θ̂(0) of the controller's regressor for `robot` (the regressor `oft run` builds),
-    evaluated on the identified robot: {format, robot, parameter_names, theta, source}."""
+    evaluated on the identified robot, then the identified friction and rotor inertia as the
+    friction columns' entries (``<joint>.viscous`` N·m·s/rad, ``<joint>.coulomb`` N·m,
+    ``<joint>.rotor_inertia`` kg·m²; `oft run --adapt-friction` starts from them):
+    {format, robot, parameter_names, theta, coulomb_smoothing, source}.
+
+    Args:
+        friction: the identified `JointFriction` (viscous and/or Coulomb) or None.
+        armature: the identified J_m per joint, kg·m², or None.
+    """
     from ..experiments.run_spec import controller_regressor
+    from ..regressor.friction import columns_estimating
 
     regressor = controller_regressor(robot)
-    theta = regressor.true_parameters(identified)
-    return {"format": THETA0_FORMAT, "robot": robot.name,
-            "parameter_names": list(regressor.parameter_names),
-            "theta": [float(v) for v in theta], "source": source}
+    names, theta = list(regressor.parameter_names), list(regressor.true_parameters(identified))
+    doc: dict = {"format": THETA0_FORMAT, "robot": robot.name}
+    augmented = columns_estimating(regressor, friction, armature)
+    if augmented is not None:
+        theta = list(augmented.true_parameters(identified, friction, armature=(
+            np.zeros(robot.nv) if armature is None else armature)))
+        names = list(augmented.parameter_names)
+        if augmented.coulomb:
+            doc["coulomb_smoothing"] = augmented.coulomb_smoothing
+    doc.update(parameter_names=names, theta=[float(v) for v in theta], source=source)
+    return doc
 
 
-def write_theta0_file(path, robot: Robot, identified: Robot, source: str = "") -> Path:
+def adapt_friction_options(doc: dict) -> str:
+    """The `oft run` options that adapt the friction columns a θ̂(0) document gives, starting
+    from its values ("" when it gives none)."""
+    from ..regressor.friction import FRICTION_COLUMNS
+
+    names = doc.get("parameter_names", [])
+    columns = [c for c in FRICTION_COLUMNS if any(n.endswith("." + c) for n in names)]
+    if not columns:
+        return ""
+    return f"--adapt-friction {'+'.join(columns)}"
+
+
+def write_theta0_file(path, robot: Robot, identified: Robot, source: str = "", friction=None,
+                      armature=None) -> Path:
     """Write `theta0_document` as JSON to a new file."""
-    return _write_new(Path(path), json.dumps(theta0_document(robot, identified, source),
-                                             indent=1) + "\n")
+    return _write_new(Path(path), json.dumps(
+        theta0_document(robot, identified, source, friction, armature), indent=1) + "\n")

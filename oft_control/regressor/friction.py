@@ -78,6 +78,15 @@ class FrictionAwareRegressor(Regressor):
         """Number of the base regressor's parameters (the first columns)."""
         return self.base.num_parameters
 
+    def block_names(self, block: str) -> list[str]:
+        """The θ entry names of one column block (``<joint>.<block>``; [] when not enabled)."""
+        return [f"{j}.{block}" for j in self.joint_names] if block in self.blocks else []
+
+    @property
+    def coulomb_names(self) -> list[str]:
+        """The θ entry names of the Coulomb columns (whose shape ε sets)."""
+        return self.block_names("coulomb")
+
     @property
     def friction_slice(self) -> slice:
         """The columns (and θ entries) appended by this wrapper."""
@@ -168,6 +177,27 @@ class FrictionAwareRegressor(Regressor):
             raise ConfigError(f"armature {j_m.tolist()} kg·m² needs {n} values")
         values = {"viscous": f_v, "coulomb": f_c, "rotor_inertia": j_m}
         return np.concatenate([theta] + [values[b] for b in self.blocks])
+
+
+def columns_estimating(base: Regressor, friction: JointFriction | None = None,
+                       armature=None) -> FrictionAwareRegressor | None:
+    """`base` with the columns that estimate a plant's viscous and Coulomb friction (those
+    terms of `friction`, its ε) and, given `armature`, the rotor inertia (left out when
+    `base` carries armature columns itself); None when there is nothing to estimate."""
+    viscous = friction is not None and friction.viscous is not None
+    coulomb = friction is not None and friction.coulomb is not None
+    rotor = armature is not None and not getattr(base, "include_armature", False)
+    if not (viscous or coulomb or rotor):
+        return None
+    eps = DEFAULT_SMOOTHING
+    if friction is not None and friction.smoothing is not None:
+        values = np.ravel(np.asarray(friction.smoothing, float))
+        if not np.all(values == values[0]):
+            raise ConfigError(f"Coulomb smoothing ε = {values.tolist()} rad/s differs by joint; "
+                              f"the Coulomb columns take one ε")
+        eps = float(values[0])
+    return FrictionAwareRegressor(base, viscous=viscous, coulomb=coulomb, rotor_inertia=rotor,
+                                  coulomb_smoothing=eps)
 
 
 def friction_column_peaks(regressor: FrictionAwareRegressor, trajectory, duration: float,

@@ -27,3 +27,22 @@ def test_no_margin_and_bad_sizing():
         margin_sized_gains([10.0, 5.0], [1.0, 5.0], [1.0, 1.0], [1.0])
     with pytest.raises(ConfigError, match="share"):
         GainSizing(share=0.8)
+
+
+def test_sizing_omega_reaches_the_margin_sized_gains():
+    """``RunSpec.sizing_omega`` (``--sizing-omega``) is the ω of the inertia cap: on the UR5
+    K_ϑ at ω = 30 rad/s is ≤ the default's (80) on every joint and below it on the capped
+    ones; given where the gains are not margin-sized (two-link presets, a preset file) or
+    ≤ 0, it is refused naming the value."""
+    from oft_control.errors import ConfigError
+    from oft_control.experiments.run_spec import RunSpec, build_run
+
+    default = build_run(RunSpec(robot="ur5", duration=0.5)).controller.gains
+    gentle = build_run(RunSpec(robot="ur5", duration=0.5, sizing_omega=30.0)).controller.gains
+    k80, k30 = np.ravel(default.k_stiffness), np.ravel(gentle.k_stiffness)
+    assert np.all(k30 <= k80 + 1e-12) and np.any(k30 < 0.5 * k80)
+    with pytest.raises(ConfigError, match=r"sizing_omega = 30.0 rad/s: it sizes the "
+                                          r"margin-sized gains, and the two-link arm's"):
+        build_run(RunSpec(sizing_omega=30.0, duration=0.5))
+    with pytest.raises(ConfigError, match=r"sizing_omega = -1.0 rad/s: expected a number > 0"):
+        build_run(RunSpec(robot="ur5", sizing_omega=-1.0, duration=0.5))

@@ -22,6 +22,7 @@ def test_identify_writes_its_files(tmp_path, two_link, capsys):
                  str(out)]) == 0
     text = capsys.readouterr().out
     assert "held-out RMS torque error per joint" in text and "--theta0-file" in text
+    assert "and to adapt them   --adapt-friction viscous+coulomb+rotor_inertia" in text
     for name in ("report.txt", "identification.json", "identified.urdf", "plant.toml",
                  "theta0.json", "torque_held_out.png"):
         assert (out / name).is_file(), name

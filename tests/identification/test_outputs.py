@@ -115,3 +115,81 @@ def test_experiment_files_take_a_theta0_file(tmp_path):
     np.testing.assert_allclose(from_file.controller.theta_initial, doc["theta"])
     np.testing.assert_allclose(scaled.controller.theta_initial,
                                0.5 * scaled.regressor.true_parameters(robot))
+
+
+def test_theta0_file_carries_the_identified_friction_for_adapt_friction(tmp_path, caplog):
+    """With friction and armature, θ̂(0) is the closed-form θ then f_v, f_c, J_m of the
+    friction columns (named ``<joint>.<column>``); `oft run --adapt-friction` starts its
+    friction columns from them: θ̂(0) of viscous+coulomb+rotor_inertia is (θ, 2, 0.3, 3, 1,
+    0, 0.2). Without --adapt-friction they are unused (said in the log); an ε other than the
+    controller's is warned about."""
+    import logging
+
+    from oft_control.identification.outputs import adapt_friction_options
+    from oft_control.model.friction import JointFriction
+
+    robot = load_robot("two_link")
+    identified = robot.with_parameters(_scaled(robot, 1.1))
+    path = write_theta0_file(tmp_path / "theta0.json", robot, identified, friction=FRICTION,
+                             armature=[0.0, 0.2])
+    doc = json.loads(path.read_text())
+    assert doc["parameter_names"][5:] == [
+        "joint1.viscous", "joint2.viscous", "joint1.coulomb", "joint2.coulomb",
+        "joint1.rotor_inertia", "joint2.rotor_inertia"]
+    assert doc["coulomb_smoothing"] == 0.01
+    assert adapt_friction_options(doc) == "--adapt-friction viscous+coulomb+rotor_inertia"
+    built = build_run(RunSpec(theta0_file=str(path), duration=1.0,
+                              adapt_friction="viscous+coulomb+rotor_inertia"))
+    np.testing.assert_allclose(built.setup.theta_model[:5], doc["theta"][:5])
+    np.testing.assert_allclose(built.setup.theta_model[5:], [2.0, 0.3, 3.0, 1.0, 0.0, 0.2])
+    coulomb_only = build_run(RunSpec(theta0_file=str(path), duration=1.0,
+                                     adapt_friction="coulomb"))
+    np.testing.assert_allclose(coulomb_only.setup.theta_model[5:], [3.0, 1.0])
+    with caplog.at_level(logging.INFO, logger="oft_control.experiments.run_spec"):
+        plain = build_run(RunSpec(theta0_file=str(path), duration=1.0))
+    assert plain.setup.theta_model.shape == (5,)
+    assert "its 6 friction entries are used with --adapt-friction only" in caplog.text
+    wide = JointFriction("viscous+coulomb", viscous=(2.0, 0.3), coulomb=(3.0, 1.0),
+                         smoothing=0.05)
+    other = write_theta0_file(tmp_path / "eps.json", robot, identified, friction=wide)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="oft_control.experiments.run_spec"):
+        build_run(RunSpec(theta0_file=str(other), duration=1.0, adapt_friction="coulomb"))
+    assert "ε = 0.05 rad/s, the controller's Coulomb columns use ε = 0.01 rad/s" in caplog.text
+
+
+def test_experiment_with_adapt_friction_starts_from_the_files_friction(tmp_path):
+    """An experiment's ``[[controllers]] adapt_friction`` with ``[simulation] theta0_file``
+    starts θ̂_f(0) at the file's friction (not at 0, as it does without a file)."""
+    from oft_control.experiments.build import build_experiment_run
+    from oft_control.experiments.spec import expand_runs, load_experiment
+
+    robot = load_robot("two_link")
+    write_theta0_file(tmp_path / "theta0.json", robot, robot, friction=FRICTION)
+    (tmp_path / "e.toml").write_text(
+        '[experiment]\nname = "t0f"\n[simulation]\nduration = 0.5\ntheta0_file = "theta0.json"\n'
+        '[[controllers]]\nname = "adaptive_oft"\nadapt_friction = "viscous+coulomb"\n')
+    spec = load_experiment(tmp_path / "e.toml")
+    (run,) = (build_experiment_run(r, spec.source) for r in expand_runs(spec))
+    np.testing.assert_allclose(run.controller.theta_initial[5:], [2.0, 0.3, 3.0, 1.0])
+
+
+@pytest.mark.parametrize("names, theta, match", [
+    (["joint9.viscous"], [1.0], r"entry 'joint9.viscous' after the regressor's 5 parameters "
+                                r"is not a friction column of two_link"),
+    (["joint1.stiction"], [1.0], "is not a friction column"),
+    (["joint1.viscous"], [-1.0], r"joint1.viscous = -1 must be ≥ 0"),
+    (["joint1.viscous", "joint1.viscous"], [1.0, 2.0], "named twice"),
+    (["joint1.viscous"], [], "theta needs 6 finite numbers"),
+    (["joint1.viscous"], ["x"], "theta needs 6 finite numbers"),
+])
+def test_bad_friction_entries_of_a_theta0_file_are_refused(tmp_path, names, theta, match):
+    """Entries after the regressor's must be ``<joint>.<column>`` of this robot, ≥ 0, once."""
+    robot = load_robot("two_link")
+    doc = json.loads(write_theta0_file(tmp_path / "t.json", robot, robot).read_text())
+    doc["parameter_names"] += names
+    doc["theta"] = doc["theta"][:5] + theta
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match=match):
+        build_run(RunSpec(theta0_file=str(bad), duration=1.0))

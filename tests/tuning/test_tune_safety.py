@@ -262,7 +262,7 @@ def test_the_fingerprint_covers_every_runspec_field_and_file_contents(tmp_path):
                "torque_limit": (100.0, 10.0), "home": (0.1, 0.2), "amplitude": 0.1,
                "gains": {"xi": 0.1}, "sensor": SensorModel(500.0),
                "plant": dataclasses.replace(base.plant, friction="cicese_two_link"),
-               "adapt_friction": "viscous", "coulomb_smoothing": 0.02,
+               "adapt_friction": "viscous", "coulomb_smoothing": 0.02, "sizing_omega": 30.0,
                "preset_file": str(ROOT / "oft_control" / "presets" / "seed.toml"),
                "waypoints": ((0.0, (0.5, 0.5)), (1.0, (0.6, 0.4))), "smoothing": 0.2,
                "package_dirs": (str(tmp_path),), "lock_joints": {"joint2": 0.1},
