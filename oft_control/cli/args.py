@@ -207,7 +207,8 @@ def add_plant_arguments(p) -> None:
                    help="a plant URDF other than the model's (same joint names)")
     g.add_argument("--adapt-friction", default=None, metavar="TERMS",
                    help="friction-aware adaptive OFT: regressor columns viscous, coulomb, "
-                        "rotor_inertia joined by '+' (Γ sized from the torque margins, θ̂_f(0) = 0)")
+                        "rotor_inertia joined by '+' (Γ sized from the torque margins, θ̂_f(0) = 0 "
+                        "or a --theta0-file's friction entries)")
 
 
 def plant_spec_from_args(args):

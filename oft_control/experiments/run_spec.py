@@ -52,6 +52,7 @@ from .sampled_bounds import (  # noqa: F401
     sampled_stability_factor,
 )
 from .settings import RUN_SETTINGS, RunSpec, options_settings
+from .theta0_file import Theta0File, columns_of, load_theta0_file
 
 log = logging.getLogger(__name__)
 
@@ -122,8 +123,9 @@ def build_run(spec: RunSpec) -> BuiltRun:
     if spec.adapt_friction:
         setup = friction_setup(setup, spec, robot, peak, file)
     elif file is not None and file.friction:
-        log.info("θ̂(0) file %s: its %d friction entries are used with --adapt-friction only",
-                 spec.theta0_file, len(file.friction))
+        log.warning("θ̂(0) file %s: its %d friction entries are not used: they start the "
+                    "friction columns of --adapt-friction (e.g. %s), which this run has not",
+                    spec.theta0_file, len(file.friction), columns_of(file))
     controller = build_controller(spec.controller, setup, spec.gains)
     warn_broken_conditions(getattr(controller, "gains", None), spec)
     built = BuiltRun(replace(spec, trajectory=name), robot, regressor, trajectory, controller,
@@ -227,79 +229,6 @@ def controller_regressor(robot: Robot) -> Regressor:
     return TwoLinkRegressor() if _is_two_link(robot) else BaseParameterRegressor(robot)
 
 
-@dataclass(frozen=True)
-class Theta0File:
-    """A θ̂(0) file read for a controller's regressor (`load_theta0_file`)."""
-
-    model: np.ndarray
-    """θ̂(0) of the regressor's own parameters, in its order."""
-    friction: dict[str, float]
-    """θ̂_f(0) of friction columns: ``<joint>.<column>`` → f_v (N·m·s/rad), f_c (N·m) or J_m
-    (kg·m²); `friction_setup` starts the ``--adapt-friction`` columns from them."""
-    coulomb_smoothing: float | None = None
-    """ε (rad/s) of the Coulomb entries' tanh(q̇/ε), when the file says."""
-
-
-def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0File:
-    """θ̂(0) from a JSON file ``{"parameter_names": [...], "theta": [...]}`` whose names begin
-    with the regressor's, in order, optionally followed by friction-column entries
-    ``<joint>.viscous``, ``<joint>.coulomb``, ``<joint>.rotor_inertia`` (``oft identify``
-    writes such files; ``coulomb_smoothing`` may give ε of the Coulomb entries)."""
-    import json
-
-    from ..regressor.friction import FRICTION_COLUMNS
-
-    where = str(path)
-    try:
-        doc = json.loads(resolve_path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read the θ̂(0) file: {exc.strerror}", where=where) from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"not a JSON θ̂(0) file: {exc}", where=where) from None
-    if not isinstance(doc, dict) or not {"parameter_names", "theta"} <= set(doc):
-        raise ConfigError("a θ̂(0) file needs the keys 'parameter_names' and 'theta'",
-                          where=where, valid=["parameter_names", "theta"])
-    if not isinstance(doc["parameter_names"], list) or not isinstance(doc["theta"], list):
-        raise ConfigError("parameter_names and theta of a θ̂(0) file are lists", where=where)
-    names, expected = [str(n) for n in doc["parameter_names"]], list(regressor.parameter_names)
-    if names[:len(expected)] != expected:
-        first = next((k for k, (a, b) in enumerate(zip(names, expected)) if a != b),
-                     min(len(names), len(expected)))
-        raise ConfigError(f"the file has {len(names)} parameters, the controller's regressor of "
-                          f"{robot.name} has {len(expected)}; first difference at entry {first}: "
-                          f"{names[first] if first < len(names) else 'none'!r} vs "
-                          f"{expected[first] if first < len(expected) else 'none'!r} (a file "
-                          f"for another robot or model?)", where=where,
-                          value=len(names), valid=len(expected))
-    try:
-        theta = np.asarray(doc["theta"], dtype=float)
-    except (TypeError, ValueError):
-        theta = np.array([np.nan])
-    if theta.shape != (len(names),) or not np.all(np.isfinite(theta)):
-        raise ConfigError(f"theta needs {len(names)} finite numbers (one per parameter name); "
-                          f"got {np.asarray(doc['theta'], dtype=object).shape} values",
-                          where=where)
-    valid = [f"{j}.{c}" for c in FRICTION_COLUMNS for j in robot.joint_names]
-    extra = dict(zip(names[len(expected):], theta[len(expected):].tolist()))
-    for name, value in extra.items():
-        if name not in valid:
-            raise ConfigError(f"entry {name!r} after the regressor's {len(expected)} parameters "
-                              f"is not a friction column of {robot.name}; valid: "
-                              f"<joint>.<column> with a joint of {robot.joint_names} and a "
-                              f"column of {list(FRICTION_COLUMNS)}", where=where, value=name)
-        if value < 0:
-            raise ConfigError(f"{name} = {value:g} must be ≥ 0 (a friction coefficient or "
-                              f"rotor inertia)", where=where, value=value)
-    if len(extra) != len(names) - len(expected):
-        raise ConfigError("a friction entry is named twice", where=where)
-    eps = doc.get("coulomb_smoothing")
-    if eps is not None and (isinstance(eps, bool) or not isinstance(eps, (int, float))
-                            or not np.isfinite(eps) or eps <= 0):
-        raise ConfigError(f"coulomb_smoothing = {eps!r} must be a number > 0 (rad/s)",
-                          where=where, value=eps)
-    return Theta0File(theta[:len(expected)], extra, None if eps is None else float(eps))
-
-
 def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | None = None,
            postures: ArmPostures | None = None):
     """(regressor, OFT gains, nominal θ): closed form and presets on the two-link arm,
@@ -312,8 +241,9 @@ def _model(spec: RunSpec, robot: Robot, trajectory, peak, loop: SampledLoop | No
         if problem or given:
             raise ConfigError(f"sizing_omega = {spec.sizing_omega!r} rad/s: "
                               + (problem or f"it sizes the margin-sized gains, and {given}; "
-                                            f"leave --sizing-omega out or change gains with "
-                                            f"--gain"), value=spec.sizing_omega)
+                                            f"leave sizing_omega (--sizing-omega) out, or "
+                                            f"change gains by name (--gain, gains.<name>)"),
+                              value=spec.sizing_omega)
     if _is_two_link(robot):
         regressor: Regressor = controller_regressor(robot)
         gains = None
@@ -451,9 +381,11 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak,
         if (eps is not None and set(used) & set(reg.coulomb_names)
                 and not np.isclose(eps, reg.coulomb_smoothing)):
             log.warning("the θ̂(0) file's Coulomb entries are for tanh(q̇/ε) with ε = %g rad/s, "
-                        "the controller's Coulomb columns use ε = %g rad/s (coulomb_smoothing "
-                        "of RunSpec or [[controllers]]): set it to %g to start from the "
-                        "identified model", eps, reg.coulomb_smoothing, eps)
+                        "the controller's Coulomb columns use ε = %g rad/s: set "
+                        "coulomb_smoothing = %g ([[controllers]] coulomb_smoothing of an "
+                        "experiment file, or RunSpec; oft run's --coulomb-smoothing is the "
+                        "plant's) to start from the identified model", eps,
+                        reg.coulomb_smoothing, eps)
     return ControllerSetup(reg, setup.trajectory, gains, theta, setup.sample_period)
 
 

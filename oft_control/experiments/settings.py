@@ -196,7 +196,8 @@ class RunSpec:
             another URDF); default the model itself.
         adapt_friction: friction columns of the adaptive law's regressor, terms joined by
             ``+`` from ``viscous``, ``coulomb``, ``rotor_inertia`` (None: the paper's law);
-            their Γ is sized from the torque margins and their θ̂(0) is 0.
+            their Γ is sized from the torque margins and their θ̂(0) is 0, or the
+            friction entries of `theta0_file`.
         coulomb_smoothing: ε of the Coulomb column tanh(q̇_d/ε), rad/s.
         sizing_omega: ω of the margin sizing's inertia cap K_i ≤ M_ii ω²/(B_i + σ), rad/s
             (None: `GainSizing`'s 80); margin-sized gains only (not the two-link presets,

@@ -180,6 +180,9 @@ def theta0_document(robot: Robot, identified: Robot, source: str = "", friction=
     from ..regressor.friction import columns_estimating
 
     regressor = controller_regressor(robot)
+    if getattr(regressor, "include_armature", False):   # J_m is a column of θ itself: the
+        identified = identified.copy()                     # fit's, not the catalogue's
+        identified.model.armature[:] = 0.0 if armature is None else np.asarray(armature, float)
     names, theta = list(regressor.parameter_names), list(regressor.true_parameters(identified))
     doc: dict = {"format": THETA0_FORMAT, "robot": robot.name}
     augmented = columns_estimating(regressor, friction, armature)

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from oft_control.controllers.sizing import GainSizing, margin_sized_gains
 from oft_control.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_margin_share_and_inertia_cap():
@@ -46,3 +50,8 @@ def test_sizing_omega_reaches_the_margin_sized_gains():
         build_run(RunSpec(sizing_omega=30.0, duration=0.5))
     with pytest.raises(ConfigError, match=r"sizing_omega = -1.0 rad/s: expected a number > 0"):
         build_run(RunSpec(robot="ur5", sizing_omega=-1.0, duration=0.5))
+    preset = ROOT / "examples" / "presets" / "ur5_16bit.toml"
+    with pytest.raises(ConfigError, match=r"and a preset file gives the gains; leave "
+                                          r"sizing_omega \(--sizing-omega\) out"):
+        build_run(RunSpec(robot="ur5", sizing_omega=30.0, duration=0.5,
+                          preset_file=str(preset)))

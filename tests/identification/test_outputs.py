@@ -145,10 +145,11 @@ def test_theta0_file_carries_the_identified_friction_for_adapt_friction(tmp_path
     coulomb_only = build_run(RunSpec(theta0_file=str(path), duration=1.0,
                                      adapt_friction="coulomb"))
     np.testing.assert_allclose(coulomb_only.setup.theta_model[5:], [3.0, 1.0])
-    with caplog.at_level(logging.INFO, logger="oft_control.experiments.run_spec"):
+    with caplog.at_level(logging.WARNING, logger="oft_control.experiments.run_spec"):
         plain = build_run(RunSpec(theta0_file=str(path), duration=1.0))
     assert plain.setup.theta_model.shape == (5,)
-    assert "its 6 friction entries are used with --adapt-friction only" in caplog.text
+    assert ("its 6 friction entries are not used: they start the friction columns of "
+            "--adapt-friction (e.g. viscous+coulomb+rotor_inertia)") in caplog.text
     wide = JointFriction("viscous+coulomb", viscous=(2.0, 0.3), coulomb=(3.0, 1.0),
                          smoothing=0.05)
     other = write_theta0_file(tmp_path / "eps.json", robot, identified, friction=wide)
@@ -179,9 +180,12 @@ def test_experiment_with_adapt_friction_starts_from_the_files_friction(tmp_path)
                                 r"is not a friction column of two_link"),
     (["joint1.stiction"], [1.0], "is not a friction column"),
     (["joint1.viscous"], [-1.0], r"joint1.viscous = -1 must be ≥ 0"),
-    (["joint1.viscous", "joint1.viscous"], [1.0, 2.0], "named twice"),
-    (["joint1.viscous"], [], "theta needs 6 finite numbers"),
-    (["joint1.viscous"], ["x"], "theta needs 6 finite numbers"),
+    (["joint1.viscous", "joint1.viscous"], [1.0, 2.0], "entry 'joint1.viscous' is named twice"),
+    (["joint1.viscous"], [], "theta has 5 values and parameter_names 6 names"),
+    (["joint1.viscous"], ["x"], r"theta\[5\] \(joint1.viscous\) = 'x' is not a finite number"),
+    (["joint1.viscous"], ["1.5"], r"theta\[5\] \(joint1.viscous\) = '1.5' is not a finite"),
+    (["joint1.viscous"], [True], r"theta\[5\] \(joint1.viscous\) = True is not a finite"),
+    (["joint1.viscous"], [10 ** 400], r"theta\[5\] \(joint1.viscous\) = 1000.* is not a fin"),
 ])
 def test_bad_friction_entries_of_a_theta0_file_are_refused(tmp_path, names, theta, match):
     """Entries after the regressor's must be ``<joint>.<column>`` of this robot, ≥ 0, once."""
@@ -193,3 +197,38 @@ def test_bad_friction_entries_of_a_theta0_file_are_refused(tmp_path, names, thet
     bad.write_text(json.dumps(doc))
     with pytest.raises(ConfigError, match=match):
         build_run(RunSpec(theta0_file=str(bad), duration=1.0))
+
+
+@pytest.mark.parametrize("eps", [0, -1.0, True, "0.01", 10 ** 400, [0.01]])
+def test_a_bad_coulomb_smoothing_of_a_theta0_file_is_refused(tmp_path, eps):
+    """ε of the file's Coulomb entries: a number > 0, refused by name otherwise."""
+    robot = load_robot("two_link")
+    doc = json.loads(write_theta0_file(tmp_path / "t.json", robot, robot,
+                                       friction=FRICTION).read_text())
+    doc["coulomb_smoothing"] = eps
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="coulomb_smoothing = .* must be a number > 0"):
+        build_run(RunSpec(theta0_file=str(bad), duration=1.0, adapt_friction="coulomb"))
+
+
+def test_an_arm_whose_regressor_has_armature_columns_gets_the_identified_armature():
+    """talos_arm's model carries armature (0.1 on six joints), so its controller regressor has
+    armature columns of its own: θ̂(0) holds the identified J_m (0.5 here) in them, not the
+    catalogue's, and no rotor_inertia entries; without an identified J_m, the fit's 0."""
+    from oft_control.experiments.run_spec import controller_regressor
+    from oft_control.identification.outputs import theta0_document
+
+    talos = load_robot("talos_arm")
+    regressor = controller_regressor(talos)
+    assert regressor.include_armature
+    doc = theta0_document(talos, talos, armature=[0.5] * talos.nv)
+    assert not any(n.endswith(".rotor_inertia") for n in doc["parameter_names"])
+    heavy = talos.copy()
+    heavy.model.armature[:] = 0.5
+    np.testing.assert_allclose(doc["theta"], regressor.true_parameters(heavy), atol=1e-12)
+    assert not np.allclose(doc["theta"], regressor.true_parameters(talos))
+    bare = talos.copy()
+    bare.model.armature[:] = 0.0
+    np.testing.assert_allclose(theta0_document(talos, talos)["theta"],
+                               regressor.true_parameters(bare), atol=1e-12)
