@@ -84,6 +84,10 @@ def drop_stale(root: Path, sources: tuple[str, ...]) -> list[Path]:
 
 @functools.cache
 def ensure_fresh() -> None:
-    """`drop_stale` for the package's `COMPILED_SOURCES`, once per process (before the first
-    compiled call; `model/friction.py` calls it on import)."""
+    """`drop_stale` for the package's `COMPILED_SOURCES`, once per process before the first
+    compiled call (`model/friction.py` calls it on import); numba's BLAS check is then served
+    without importing all of scipy.linalg (`_numba_start.load_cython_blas`)."""
+    from ._numba_start import load_cython_blas
+
     drop_stale(Path(__file__).resolve().parent, COMPILED_SOURCES)
+    load_cython_blas()
