@@ -2,8 +2,8 @@
 
 When numba readies its CPU target (the first compiled or cache-loaded call of a process), it
 checks that a BLAS is there with ``import scipy.linalg.cython_blas``. Importing that submodule
-first runs ``scipy/linalg/__init__.py``, which imports the whole of scipy.linalg (≈ 0.3 s of
-CPU) that no compiled function of oft uses. `load_cython_blas` loads the same extension module
+first runs the ``__init__`` of the scipy.linalg package, which imports the whole of
+scipy.linalg (≈ 0.3 s of CPU) that no compiled function of oft uses. `load_cython_blas` loads the same extension module
 from its file under its full name before that check, so numba's import finds it in
 ``sys.modules`` and the check passes as before; scipy.linalg itself is imported, as usual, by
 the code that uses it (the sampled-loop bound, the identification). When scipy.linalg is
@@ -23,7 +23,7 @@ _NAME = "scipy.linalg.cython_blas"
 
 def load_cython_blas() -> bool:
     """Put ``scipy.linalg.cython_blas`` into ``sys.modules`` without running
-    ``scipy/linalg/__init__.py``; True when this call loaded it."""
+    scipy.linalg's ``__init__``; True when this call loaded it."""
     if _NAME in sys.modules or "scipy.linalg" in sys.modules:
         return False
     spec = importlib.util.find_spec("scipy")
