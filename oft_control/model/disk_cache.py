@@ -42,9 +42,11 @@ def write_entry(path: Path, data: bytes) -> bool:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.replace(tmp, path)
+        tmp = None
         return True
     except OSError as exc:
         log.debug("cache entry not written (%s): %s", path, exc)
+        return False
+    finally:                           # an error, Ctrl-C or any exception: no partial file
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
-        return False

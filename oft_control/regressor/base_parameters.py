@@ -227,7 +227,8 @@ class BaseParameterRegressor(Regressor):
         if q.shape[0] < grid_cache.MIN_POINTS:
             return self.matrix(q, v, a)
         key = grid_cache.grid_key(self.robot.model.saveToString(), self.independent,
-                                  self.include_armature, q, v, a)
+                                  self.include_armature, q, v, a,
+                                  f"{type(self).__module__}.{type(self).__qualname__}")
         shape = (q.shape[0], self.num_joints, len(self.independent))
         y = grid_cache.load_grid(key, shape)
         if y is None:

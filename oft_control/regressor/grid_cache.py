@@ -38,18 +38,19 @@ def _code_key() -> bytes:
 
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for name in ("base_parameters.py", "grid_cache.py"):
+    for name in ("base.py", "base_parameters.py", "grid_cache.py"):
         h.update(name.encode() + b"\0" + (here / name).read_bytes())
     h.update(f"pinocchio {pin.__version__}/numpy {np.__version__}".encode())
     return h.digest()
 
 
 def grid_key(model_text: str, columns: np.ndarray, armature: bool, q: np.ndarray,
-             v: np.ndarray, a: np.ndarray) -> str:
-    """SHA-256 of everything the grid Y(q, v, a)[:, :, columns] depends on."""
+             v: np.ndarray, a: np.ndarray, regressor: str = "") -> str:
+    """SHA-256 of everything the grid Y(q, v, a)[:, :, columns] depends on (`regressor`: the
+    class that computes it, so that a subclass with its own columns has its own entries)."""
     h = hashlib.sha256(_code_key())
     h.update(model_text.encode())
-    h.update(repr((armature, np.asarray(columns).tolist(), np.shape(q))).encode())
+    h.update(repr((regressor, armature, np.asarray(columns).tolist(), np.shape(q))).encode())
     for x in (q, v, a):
         h.update(np.ascontiguousarray(x, dtype=float).tobytes())
     return h.hexdigest()
@@ -61,23 +62,57 @@ def _path(key: str) -> Path | None:
     return entry_path(KIND, f"{key}.npy")
 
 
+DIGEST_BYTES = 4
+"""Each entry ends with the CRC-32 (as in zip and PNG files) of the ``.npy`` bytes before it,
+little-endian: a damaged entry (a flipped bit, a cut or partly written file) is never read as a
+grid. A checksum against accidents, not an authentication: the folder is the user's own."""
+
+
+def _checksum(*parts) -> bytes:
+    import zlib
+
+    crc = 0
+    for part in parts:
+        crc = zlib.crc32(part, crc)
+    return crc.to_bytes(DIGEST_BYTES, "little")
+
+
 def load_grid(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
-    """The cached grid of `key` (None when absent, unreadable or not of `shape`, float64)."""
+    """The cached grid of `key` (None when absent, damaged, or not of `shape`, float64). The
+    header is read first: an entry of another shape or size is refused before its data."""
     path = _path(key)
     if path is None or not path.is_file():
         return None
+    count = int(np.prod(shape))
     try:
-        y = np.load(path, allow_pickle=False)
+        with open(path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                found, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+            elif version == (2, 0):
+                found, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+            else:
+                return None
+            offset = f.tell()
+            if (tuple(found) != tuple(shape) or fortran or dtype != np.float64
+                    or os.fstat(f.fileno()).st_size != offset + 8 * count + DIGEST_BYTES):
+                return None
+            data = np.empty(8 * count + DIGEST_BYTES, dtype=np.uint8)
+            if f.readinto(data.data) != data.size:
+                return None
+            f.seek(0)
+            head = f.read(offset)
     except (OSError, ValueError, EOFError) as exc:
         log.debug("regressor grid entry %s unreadable: %s", path, exc)
         return None
-    if y.shape != tuple(shape) or y.dtype != np.float64:
+    if _checksum(head, data[:-DIGEST_BYTES]) != data[-DIGEST_BYTES:].tobytes():
+        log.debug("regressor grid entry %s damaged (checksum differs): ignored", path)
         return None
     try:
         os.utime(path)                 # recently used: kept by the folder's bound
     except OSError:
         pass
-    return y
+    return data[:-DIGEST_BYTES].view(np.float64).reshape(shape)
 
 
 def store_grid(key: str, y: np.ndarray) -> None:
@@ -92,19 +127,34 @@ def store_grid(key: str, y: np.ndarray) -> None:
         return
     buf = io.BytesIO()
     np.save(buf, np.ascontiguousarray(y, dtype=np.float64), allow_pickle=False)
+    buf.write(_checksum(buf.getbuffer()))
     if write_entry(path, buf.getvalue()):
         _trim(path.parent, keep=path)
 
 
+STALE_TEMPORARY_S = 3600.0
+"""A temporary file older than this (s) is a writer that was killed: the trim removes it."""
+
+
 def _trim(folder: Path, keep: Path) -> None:
-    """Remove the oldest entries (by modification time) until the folder fits."""
+    """Remove the oldest entries (by modification time) until the folder fits; temporary
+    files of writers killed long ago count and go first."""
+    import time
+
     entries = []
+    now = time.time()
     for p in folder.glob("*.npy"):
         try:
             st = p.stat()
         except OSError:                # removed meanwhile by a concurrent run
             continue
         entries.append((st.st_mtime, st.st_size, p))
+    for p in folder.glob(".*.tmp"):
+        try:
+            if now - p.stat().st_mtime > STALE_TEMPORARY_S:
+                p.unlink(missing_ok=True)
+        except OSError:
+            continue
     total = sum(size for _, size, _ in entries)
     for _, size, p in sorted(entries, key=lambda e: e[0]):
         if total <= MAX_CACHE_BYTES:

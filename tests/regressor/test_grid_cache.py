@@ -83,11 +83,83 @@ def test_a_damaged_entry_is_computed_afresh(cache):
     np.testing.assert_array_equal(y, y_again)
 
 
+@pytest.mark.parametrize("damage", ["flip one bit", "NaN in the data", "cut the digest"])
+def test_an_entry_of_the_right_size_but_other_bytes_is_computed_afresh(cache, damage):
+    """One bit flipped in the middle of the data, one value set to NaN, or the trailing
+    CRC-32 cut off: the entry is not read as a grid (the checksum differs or the size does);
+    the grid is computed again and equals the first."""
+    import struct
+
+    folder, calls = cache
+    y, _ = BaseParameterRegressor(load_robot("two_link")).along_trajectory(
+        paper_trajectory("T1"), GRID)
+    (entry,) = folder.glob("*.npy")
+    raw = bytearray(entry.read_bytes())
+    middle = len(raw) // 2
+    if damage == "flip one bit":
+        raw[middle] ^= 0x10
+    elif damage == "NaN in the data":
+        raw[middle - middle % 8:middle - middle % 8 + 8] = struct.pack("<d", float("nan"))
+    else:
+        raw = raw[:-grid_cache.DIGEST_BYTES]
+    entry.write_bytes(bytes(raw))
+    calls.clear()
+    y_again, _ = BaseParameterRegressor(load_robot("two_link")).along_trajectory(
+        paper_trajectory("T1"), GRID)
+    assert calls == [GRID.size + 4]
+    np.testing.assert_array_equal(y, y_again)
+
+
+def test_a_writer_stopped_midway_leaves_no_file_and_old_leftovers_are_trimmed(cache,
+                                                                             monkeypatch):
+    """Ctrl-C between writing and renaming leaves no temporary file; a temporary file of a
+    writer killed over an hour ago is removed by the next store's trim, a fresh one kept."""
+    import os
+    import time
+
+    from oft_control.model import disk_cache
+
+    folder, _ = cache
+    folder.mkdir(parents=True)
+
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(disk_cache.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        disk_cache.write_entry(folder / "x.npy", b"data")
+    assert list(folder.iterdir()) == []
+    monkeypatch.undo()
+    monkeypatch.setenv("OFT_CACHE_DIR", str(folder.parent))
+    old, fresh = folder / ".aaaaaaaaaaaaaaaa.old.tmp", folder / ".bbbbbbbbbbbbbbbb.new.tmp"
+    for p in (old, fresh):
+        p.write_bytes(b"partial")
+    hours_ago = time.time() - 2 * grid_cache.STALE_TEMPORARY_S
+    os.utime(old, (hours_ago, hours_ago))
+    BaseParameterRegressor(load_robot("two_link")).along_trajectory(paper_trajectory("T1"), GRID)
+    assert not old.exists() and fresh.exists() and len(list(folder.glob("*.npy"))) == 1
+
+
+def test_a_subclass_has_entries_of_its_own(cache):
+    """A regressor subclass that computes other columns does not read its parent's grid."""
+    folder, _ = cache
+
+    class Doubled(BaseParameterRegressor):
+        def matrix(self, q, v, a):
+            return 2.0 * super().matrix(q, v, a)
+
+    y, _ = BaseParameterRegressor(load_robot("two_link")).along_trajectory(
+        paper_trajectory("T1"), GRID)
+    y2, _ = Doubled(load_robot("two_link")).along_trajectory(paper_trajectory("T1"), GRID)
+    np.testing.assert_array_equal(y2, 2.0 * y)
+    assert len(list(folder.glob("*.npy"))) == 2
+
+
 def test_the_folder_keeps_the_most_recent_entries_within_its_bound(cache, monkeypatch):
     """With the bound at 2.5 entries' size, three grids leave the two most recent."""
     folder, _ = cache
     reg = BaseParameterRegressor(load_robot("two_link"))
-    size = (GRID.size + 4) * reg.num_joints * reg.num_parameters * 8 + 128
+    size = (GRID.size + 4) * reg.num_joints * reg.num_parameters * 8 + 128 + 32
     monkeypatch.setattr(grid_cache, "MAX_CACHE_BYTES", int(2.5 * size))
     names = []
     for name in ("T1", "T2", "T3"):
