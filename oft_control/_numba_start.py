@@ -6,13 +6,15 @@ first runs the ``__init__`` of the scipy.linalg package, which imports the whole
 scipy.linalg (≈ 0.3 s of CPU) that no compiled function of oft uses. `load_cython_blas` loads the same extension module
 from its file under its full name before that check, so numba's import finds it in
 ``sys.modules`` and the check passes as before; scipy.linalg itself is imported, as usual, by
-the code that uses it (the sampled-loop bound, the identification). When scipy.linalg is
-imported already, or the module is not where scipy puts it, nothing is done and numba imports
-it as it always does.
+the code that uses it (the sampled-loop bound, the identification), and then gets its
+``cython_blas`` attribute as if it had imported the submodule itself (`_BindAfterImport`).
+When scipy.linalg is imported already, or the module is not where scipy puts it, nothing is
+done and numba imports it as it always does.
 """
 
 from __future__ import annotations
 
+import importlib.abc
 import importlib.machinery
 import importlib.util
 import sys
@@ -36,6 +38,33 @@ def load_cython_blas() -> bool:
     return False
 
 
+class _BindAfterImport(importlib.abc.MetaPathFinder):
+    """Finds scipy.linalg with the standard path finder and, once its package has run, sets
+    its ``cython_blas`` attribute to the module loaded here (the import system sets a
+    submodule's attribute only when it loads the submodule itself); then leaves
+    ``sys.meta_path``."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "scipy.linalg":
+            return None
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = importlib.machinery.PathFinder.find_spec(name, path, target)
+        loader = None if spec is None else spec.loader
+        if loader is None:
+            return spec
+        run = loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            blas = sys.modules.get(_NAME)
+            if blas is not None and not hasattr(module, "cython_blas"):
+                module.cython_blas = blas
+
+        loader.exec_module = exec_module
+        return spec
+
+
 def _load(path: Path) -> bool:
     loader = importlib.machinery.ExtensionFileLoader(_NAME, str(path))
     spec = importlib.util.spec_from_file_location(_NAME, str(path), loader=loader)
@@ -48,4 +77,5 @@ def _load(path: Path) -> bool:
     except Exception:             # not loadable on its own: numba's import does it the usual way
         sys.modules.pop(_NAME, None)
         return False
+    sys.meta_path.insert(0, _BindAfterImport())
     return True

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "oft_control"
 
 LAYERS = {
-    "errors": 0, "_lazy": 0, "_version": 0, "_compiled_cache": 0, "_numba_start": 0,
+    "errors": 0, "_lazy": 0, "_version": 0, "_compiled_cache": 0, "_numba_start": 0, "blas_threads": 0,
     "toml_input": 0,
     "model": 1, "trajectory": 1, "trajectory_file": 1,
     "regressor": 2,

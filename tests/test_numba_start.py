@@ -28,6 +28,8 @@ PROBE = textwrap.dedent("""
     a = np.arange(9.0).reshape(3, 3)
     assert np.array_equal(product(a, a.T), a @ a.T)
     import scipy.linalg
+    import scipy.linalg.cython_blas
+    assert scipy.linalg.cython_blas is blas          # the attribute, as a plain import sets it
     from scipy.linalg import cython_blas
     assert cython_blas is blas
     assert abs(scipy.linalg.expm(np.zeros((2, 2)))[0, 0] - 1.0) < 1e-15
@@ -46,7 +48,8 @@ def test_a_compiled_run_leaves_scipy_linalg_unimported_and_blas_working():
     """The two-link run of 0.2 s on the compiled loop (its URDF's verdict cached by a first
     process, as after any run: a first check of a URDF reads it with yourdfpy, which imports
     scipy): no scipy.linalg; numba's `_HAVE_BLAS` and a compiled 3 × 3 product equal
-    numpy's; scipy.linalg imported later has the same cython_blas module and expm(0) = I."""
+    numpy's; scipy.linalg imported later has the same cython_blas module (as its attribute too)
+    and expm(0) = I."""
     _run("from oft_control.experiments.run_spec import RunSpec, run\n"
          "run(RunSpec(duration=0.2, backend='numba'))")
     assert _run(PROBE).startswith("ok ")

@@ -8,15 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blas_threads import one_blas_thread
 from ..errors import ConfigError
 from .gains import OFTGains
-from .stability import (
-    ArmPostures,
-    SampledLoop,
-    adaptation_bound,
-    arm_stability_bound,
-    one_blas_thread,
-)
+from .stability import ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound
 
 log = logging.getLogger(__name__)
 

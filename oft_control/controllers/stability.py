@@ -23,22 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blas_threads import one_blas_thread
 from ..errors import ConfigError
-
-
-def one_blas_thread(func):
-    """Run `func` with one BLAS/LAPACK thread: the loop's matrices are small (3n to 4n rows),
-    and on them the library's threads only contend (a 92 × 92 `eigvals` took 4× the CPU time
-    with the default threads as with one). threadpoolctl limits the libraries loaded when it
-    is entered, so scipy's own BLAS is loaded first. The answer does not change."""
-    @functools.wraps(func)
-    def limited(*args, **kwargs):
-        import scipy.linalg  # noqa: F401  (scipy's BLAS, loaded before the limit below)
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(1):
-            return func(*args, **kwargs)
-    return limited
 
 
 @dataclass(frozen=True)

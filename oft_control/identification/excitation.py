@@ -99,13 +99,10 @@ def design_excitation(robot: Robot, model: IdentificationModel | None = None,
     def objective(x) -> float:
         return float(np.log(regressor_condition(model, trajectory(x), t)))
 
-    import scipy.optimize  # noqa: F401  (scipy's own BLAS, loaded before the limit below)
-    from threadpoolctl import threadpool_limits
+    from ..blas_threads import one_blas_thread
 
-    # small matrices: threads only contend (measured 30×); threadpoolctl limits the libraries
-    # loaded when it is entered, so scipy's BLAS (a second OpenBLAS) is loaded first
-    with threadpool_limits(1):
-        best = _minimise(objective, slack, size, starts, max_iterations, seed)
+    # small matrices: threads only contend (measured 30×)
+    best = one_blas_thread(_minimise)(objective, slack, size, starts, max_iterations, seed)
     value, x, sol = best
     traj = trajectory(x)
     from ..trajectory import home_trajectory

@@ -159,14 +159,11 @@ def identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions = IdentifyO
         options: filter, split, model and fit settings.
         true_theta: θ of the plant when known (simulated logs), kept for the report.
     """
-    import scipy.linalg  # noqa: F401  (scipy's own BLAS, loaded before the limit below)
-    from threadpoolctl import threadpool_limits
+    from ..blas_threads import one_blas_thread
 
     # Small dense algebra: BLAS threads only contend (on a loaded machine the consistent fit
-    # took 3-4 × longer with 2 threads). threadpoolctl limits the libraries loaded when it is
-    # entered, so scipy's BLAS (a second OpenBLAS beside numpy's) is loaded first.
-    with threadpool_limits(1):
-        return _identify(log_, robot, options, true_theta)
+    # took 3-4 × longer with 2 threads).
+    return one_blas_thread(_identify)(log_, robot, options, true_theta)
 
 
 def _identify(log_: TorqueLog, robot: Robot, options: IdentifyOptions,

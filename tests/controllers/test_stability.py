@@ -328,7 +328,7 @@ def test_the_bounds_run_on_one_blas_thread_with_the_same_answer():
     the factor of the same function run without the limit (`__wrapped__`)."""
     from threadpoolctl import threadpool_info
 
-    from oft_control.controllers.stability import one_blas_thread
+    from oft_control.blas_threads import one_blas_thread
 
     threads = one_blas_thread(lambda: [i["num_threads"] for i in threadpool_info()
                                        if i["user_api"] == "blas"])()
@@ -344,3 +344,64 @@ def test_the_bounds_run_on_one_blas_thread_with_the_same_answer():
     limited = arm_stability_bound(gains, postures, loop)
     assert limited.factor == arm_stability_bound.__wrapped__(gains, postures, loop).factor
     assert 0 < limited.factor < 1e6
+
+
+def test_limited_calls_nest_and_overlap_and_set_the_limit_once(monkeypatch):
+    """Calls that nest in one thread or overlap from two (A in, B in, A out, B out) set the
+    limit once, when the first one enters, and restore it once, when the last one leaves (with
+    one limiter per call, B's exit restored what it had found, A's limit, for the rest of the
+    process); in the real libraries, the nested inner call keeps 1 thread for the outer one
+    and the counts are back to what they were after it."""
+    import threading
+
+    import threadpoolctl
+    from threadpoolctl import threadpool_info
+
+    from oft_control.blas_threads import one_blas_thread
+
+    def counts():
+        return sorted(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+    before = counts()
+    seen = {}
+
+    @one_blas_thread
+    def outer():
+        seen["inner"] = one_blas_thread(counts)()
+        seen["after inner"] = counts()
+
+    outer()
+    assert set(seen["inner"]) == set(seen["after inner"]) == {1}
+    assert counts() == before
+    events = []
+
+    class Recorder:
+        def __init__(self, limits):
+            events.append(("set", limits))
+
+        def restore_original_limits(self):
+            events.append(("restore", None))
+
+    monkeypatch.setattr(threadpoolctl, "threadpool_limits", Recorder)
+    a_in, b_in, a_out = (threading.Event() for _ in range(3))
+
+    @one_blas_thread
+    def task_a():
+        a_in.set()
+        b_in.wait(10)
+
+    @one_blas_thread
+    def task_b():
+        b_in.set()
+        a_out.wait(10)
+        events.append(("b after a left", None))
+
+    ta = threading.Thread(target=task_a)
+    tb = threading.Thread(target=task_b)
+    ta.start()
+    a_in.wait(10)
+    tb.start()
+    ta.join(10)
+    a_out.set()
+    tb.join(10)
+    assert events == [("set", 1), ("b after a left", None), ("restore", None)]
