@@ -373,11 +373,11 @@ def friction_setup(setup: ControllerSetup, spec: RunSpec, robot: Robot, peak,
     given = {} if theta0_file is None else theta0_file.friction
     names = reg.parameter_names[setup.regressor.num_parameters:]
     theta = np.concatenate([setup.theta_model, [given.get(name, 0.0) for name in names]])
-    if given:
+    if theta0_file is not None and given:
         used = [name for name in names if name in given]
         log.info("θ̂_f(0) from %s: %d of the %d friction entries (the others start at 0)",
                  spec.theta0_file, len(used), len(names))
-        eps = theta0_file.coulomb_smoothing if theta0_file is not None else None
+        eps = theta0_file.coulomb_smoothing
         if (eps is not None and set(used) & set(reg.coulomb_names)
                 and not np.isclose(eps, reg.coulomb_smoothing)):
             log.warning("the θ̂(0) file's Coulomb entries are for tanh(q̇/ε) with ε = %g rad/s, "

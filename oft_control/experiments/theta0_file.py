@@ -34,7 +34,7 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0Fil
     writes such files; ``coulomb_smoothing`` may give ε of the Coulomb entries)."""
     import json
 
-    from ..regressor.friction import FRICTION_COLUMNS
+    from ..regressor.friction import FRICTION_COLUMNS, entry_name
 
     where = str(path)
     try:
@@ -68,7 +68,7 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0Fil
             raise ConfigError(f"theta[{k}] ({names[k]}) = {value!r} is not a finite number",
                               where=where, value=value)
     theta = np.array([float(v) for v in values])
-    valid = [f"{j}.{c}" for c in FRICTION_COLUMNS for j in robot.joint_names]
+    valid = [entry_name(j, c) for c in FRICTION_COLUMNS for j in robot.joint_names]
     extra: dict[str, float] = {}
     for name, value in zip(names[len(expected):], theta[len(expected):].tolist()):
         if name not in valid:
@@ -91,9 +91,9 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0Fil
 
 def columns_of(file: Theta0File) -> str:
     """The ``--adapt-friction`` terms of a θ̂(0) file's friction entries."""
-    from ..regressor.friction import FRICTION_COLUMNS
+    from ..regressor.friction import columns_named
 
-    return "+".join(c for c in FRICTION_COLUMNS if any(n.endswith("." + c) for n in file.friction))
+    return "+".join(columns_named(file.friction))
 
 
 def _is_finite_number(value) -> bool:

@@ -183,26 +183,26 @@ def theta0_document(robot: Robot, identified: Robot, source: str = "", friction=
     if getattr(regressor, "include_armature", False):   # J_m is a column of θ itself: the
         identified = identified.copy()                     # fit's, not the catalogue's
         identified.model.armature[:] = 0.0 if armature is None else np.asarray(armature, float)
-    names, theta = list(regressor.parameter_names), list(regressor.true_parameters(identified))
     doc: dict = {"format": THETA0_FORMAT, "robot": robot.name}
     augmented = columns_estimating(regressor, friction, armature)
-    if augmented is not None:
-        theta = list(augmented.true_parameters(identified, friction, armature=(
-            np.zeros(robot.nv) if armature is None else armature)))
-        names = list(augmented.parameter_names)
+    if augmented is None:
+        names, theta = regressor.parameter_names, regressor.true_parameters(identified)
+    else:
+        names = augmented.parameter_names
+        theta = augmented.true_parameters(identified, friction, armature=(
+            np.zeros(robot.nv) if armature is None else armature))
         if augmented.coulomb:
             doc["coulomb_smoothing"] = augmented.coulomb_smoothing
-    doc.update(parameter_names=names, theta=[float(v) for v in theta], source=source)
+    doc.update(parameter_names=list(names), theta=[float(v) for v in theta], source=source)
     return doc
 
 
 def adapt_friction_options(doc: dict) -> str:
     """The `oft run` options that adapt the friction columns a θ̂(0) document gives, starting
     from its values ("" when it gives none)."""
-    from ..regressor.friction import FRICTION_COLUMNS
+    from ..regressor.friction import columns_named
 
-    names = doc.get("parameter_names", [])
-    columns = [c for c in FRICTION_COLUMNS if any(n.endswith("." + c) for n in names)]
+    columns = columns_named(doc.get("parameter_names", []))
     if not columns:
         return ""
     return f"--adapt-friction {'+'.join(columns)}"

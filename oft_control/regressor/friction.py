@@ -30,6 +30,17 @@ FRICTION_COLUMNS = ("viscous", "coulomb", "rotor_inertia")
 unknowns f_v, f_c (named as the plant coefficients they estimate) and the rotor inertia J_m."""
 
 
+def entry_name(joint: str, column: str) -> str:
+    """The θ entry name of one joint's friction column: ``<joint>.<column>``."""
+    return f"{joint}.{column}"
+
+
+def columns_named(names) -> list[str]:
+    """The column blocks (in `FRICTION_COLUMNS` order) that θ entry names `names` hold."""
+    found = {name.rsplit(".", 1)[-1] for name in names}
+    return [c for c in FRICTION_COLUMNS if c in found]
+
+
 class FrictionAwareRegressor(Regressor):
     """`base` regressor + per-joint viscous, Coulomb and rotor-inertia columns.
 
@@ -71,7 +82,7 @@ class FrictionAwareRegressor(Regressor):
                   else [f"joint{i + 1}" for i in range(self.num_joints)])
         self.joint_names = list(joints)
         self.parameter_names = list(base.parameter_names) + [
-            f"{j}.{b}" for b in self.blocks for j in self.joint_names]
+            entry_name(j, b) for b in self.blocks for j in self.joint_names]
 
     @property
     def num_base_parameters(self) -> int:
@@ -80,7 +91,8 @@ class FrictionAwareRegressor(Regressor):
 
     def block_names(self, block: str) -> list[str]:
         """The θ entry names of one column block (``<joint>.<block>``; [] when not enabled)."""
-        return [f"{j}.{block}" for j in self.joint_names] if block in self.blocks else []
+        return ([entry_name(j, block) for j in self.joint_names] if block in self.blocks
+                else [])
 
     @property
     def coulomb_names(self) -> list[str]:
