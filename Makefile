@@ -19,11 +19,16 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# numba's cache of the compiled kernels, filled once after installing (≈ 10–20 s on an idle
-# machine), so that no run pays a silent compile: a tiny oft bench calls every compiled path
-# (single run, batch, friction, the MuJoCo plant's stepping loop).
-$(WARM): $(STAMP)
-	$(BIN)/oft bench --robots two_link --duration 0.01 --reps 1 --batch-size 2 --batch-duration 0.01 --workers 1 --no-ivp --no-command --online-ticks 0 > /dev/null
+# The compiled kernels, once after installing and again when a compiled source changes (≈ 30 s
+# on an idle machine), so that no run pays a silent compile: numba's JIT cache, filled by a tiny
+# oft bench on the JIT that calls every compiled path (single run, batch, friction, the MuJoCo
+# plant's stepping loop), then the same kernels built ahead of time (runs load them without
+# numba; a failed build, e.g. no C compiler, is reported and leaves runs on the JIT).
+KERNEL_SOURCES := $(wildcard oft_control/simulation/kernels/*.py) oft_control/model/friction_law.py \
+	oft_control/model/friction_terms.py oft_control/results/accumulators.py oft_control/results/metrics.py
+$(WARM): $(STAMP) $(KERNEL_SOURCES)
+	OFT_AHEAD_OF_TIME=0 $(BIN)/oft bench --robots two_link --duration 0.01 --reps 1 --batch-size 2 --batch-duration 0.01 --workers 1 --no-ivp --no-command --online-ticks 0 > /dev/null
+	$(BIN)/python -m oft_control.simulation.warm
 	touch $(WARM)
 
 # make test also builds the docs site (tests/system/test_docs_site.py): the docs extra.

@@ -17,7 +17,7 @@ import os
 import types
 from pathlib import Path
 
-COMPILED_SOURCES = ("model/friction_terms.py", "model/friction.py",
+COMPILED_SOURCES = ("model/friction_terms.py", "model/friction_law.py",
                     "simulation/kernels/layout.py", "simulation/kernels/law.py",
                     "simulation/kernels/observe.py", "simulation/kernels/steps.py",
                     "simulation/kernels/sample.py", "results/accumulators.py",

@@ -61,3 +61,20 @@ def test_the_package_sources_exist_and_hold_compiled_code():
                 compiled.add(os.path.relpath(os.path.join(folder, name), root))
     compiled.discard("_compiled_cache.py")
     assert compiled <= listed and all(os.path.exists(os.path.join(root, p)) for p in listed)
+
+
+def test_make_rebuilds_the_kernels_when_a_compiled_source_changes():
+    """Every file of COMPILED_SOURCES is a prerequisite of the Makefile's kernel warm-up
+    (KERNEL_SOURCES, `$(wildcard …)` expanded), so `make` rebuilds the ahead-of-time module."""
+    import glob
+    import re
+
+    root = os.path.dirname(os.path.dirname(_compiled_cache.__file__))
+    text = open(os.path.join(root, "Makefile")).read().replace("\\\n", " ")
+    value = re.search(r"^KERNEL_SOURCES\s*:=(.*)$", text, re.M).group(1)
+    listed = set()
+    for word in re.sub(r"\$\(wildcard ([^)]*)\)", r"\1", value).split():
+        listed |= {os.path.relpath(p, os.path.join(root, "oft_control"))
+                   for p in glob.glob(os.path.join(root, word))}
+    assert set(_compiled_cache.COMPILED_SOURCES) <= listed
+    assert re.search(r"^\$\(WARM\):.*\$\(KERNEL_SOURCES\)", text, re.M)

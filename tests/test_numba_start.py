@@ -4,6 +4,7 @@ matrix product is right), and scipy.linalg imported afterwards works and shares 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -38,14 +39,16 @@ PROBE = textwrap.dedent("""
 
 
 def _run(code: str) -> str:
+    """Run `code` in a fresh process whose kernels are numba's JIT (not the ahead-of-time
+    module, which needs no numba at all); its stdout."""
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, env=os.environ | {"OFT_AHEAD_OF_TIME": "0"})
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
 
 
 def test_a_compiled_run_leaves_scipy_linalg_unimported_and_blas_working():
-    """The two-link run of 0.2 s on the compiled loop (its URDF's verdict cached by a first
+    """The two-link run of 0.2 s on the compiled loop on numba's JIT (its URDF's verdict cached by a first
     process, as after any run: a first check of a URDF reads it with yourdfpy, which imports
     scipy): no scipy.linalg; numba's `_HAVE_BLAS` and a compiled 3 × 3 product equal
     numpy's; scipy.linalg imported later has the same cython_blas module (as its attribute too)

@@ -279,7 +279,7 @@ class OnlineController:
         if missed:
             for k in range(self._next, j):
                 self._advance(k, 0, self._dummy)
-        q = np.asarray(q_measured, dtype=float)
+        q = np.asarray(q_measured, dtype=np.float64)    # the kernel's dtype, any strides
         if q.shape != (self.n,):
             raise ConfigError(f"q_measured has shape {q.shape}; expected ({self.n},)",
                               value=q.shape, valid=(self.n,))

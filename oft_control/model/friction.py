@@ -30,10 +30,11 @@ RK4's local error ∝ (λh)⁵ is small) ε ≳ 0.01 rad/s. A smaller ε needs a
 step; the exact sgn is not Lipschitz at all (stick–slip would need an event-driven integrator).
 
 Each term's arithmetic is written once, as a scalar law in `friction_terms` that numba
-compiles: the compiled loop calls it through `friction_torque_flat` (on the flat vector of
-`JointFriction.to_flat`), and so does `JointFriction.torque`, the numpy path — no twin. Adding
-a term is one `FrictionTerm` entry with its law and one line in `friction_torque_flat`;
-`tests/model/test_friction.py` fails when the line is missing.
+compiles: the compiled loop calls it through `friction_law.friction_torque_flat` (on the
+flat vector of `JointFriction.to_flat`), and so does `JointFriction.torque`, the numpy path —
+no twin. Adding a term is one `FrictionTerm` entry with its law and one line in
+`friction_torque_flat`; `tests/model/test_friction.py` fails when the line is missing. This
+module imports no numba: the compiled law is loaded on the first `torque` call.
 """
 
 from __future__ import annotations
@@ -44,9 +45,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
-from .._compiled_cache import ensure_fresh
 from ..errors import ConfigError
 from .friction_terms import (  # noqa: F401
     COEFFICIENTS,
@@ -152,7 +151,8 @@ class JointFriction:
                               f"of {n} joints")
         rows = np.ascontiguousarray(v.reshape(-1, n))
         out = np.empty_like(rows)
-        _friction_rows(self._flat, rows, out)
+        from .friction_law import friction_rows
+        friction_rows(self._flat, rows, out)
         return out.reshape(v.shape)
 
     def damping_slope(self) -> np.ndarray:
@@ -166,7 +166,7 @@ class JointFriction:
 
     # --- flat layout and serialisation ---------------------------------------------------
     def to_flat(self) -> np.ndarray:
-        """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_torque_flat` (a copy)."""
+        """The flat parameter vector (len(FLAT_FIELDS)·n,) of `friction_law.friction_torque_flat` (a copy)."""
         return self._flat.copy()
 
     @cached_property
@@ -299,59 +299,3 @@ def coulomb_mode_rate(friction: JointFriction, inverse_inertia: np.ndarray) -> f
     """
     m_inv = np.asarray(inverse_inertia, dtype=float)
     return float(np.max(np.real(np.linalg.eigvals(m_inv @ np.diag(friction.damping_slope())))))
-
-
-# --- the same law on a flat vector, for compiled code ----------------------------------------
-
-ensure_fresh()   # numba's cache of this file and of the kernel that calls it: today's source
-
-# One compiled law per term, in table order (the unpacking fails at import when a term is added
-# to the table without its line in `friction_torque_flat`).
-_viscous_c, _coulomb_c, _stribeck_c, _sigmoid_c = (
-    njit(cache=True)(t.law) for t in FRICTION_TERMS_TABLE.values())
-
-_BLOCK = {t.name: sum(1 + len(u.coefficients) for u in list(FRICTION_TERMS_TABLE.values())[:k])
-          for k, t in enumerate(FRICTION_TERMS_TABLE.values())}
-_VISCOUS, _COULOMB, _STRIBECK, _SIGMOID = (_BLOCK[t] for t in FRICTION_TERMS)
-
-
-@njit(cache=True)
-def friction_torque_flat(par, o_par, n, v, o_v, out, o_out):  # pragma: no cover - compiled
-    """τ_f of n joints on flat buffers (callable from other compiled code).
-
-    Parameters at par[o_par : o_par + len(FLAT_FIELDS)·n] (layout `FLAT_FIELDS`), joint
-    velocities (rad/s) at v[o_v : o_v + n]; τ_f (N·m) is written to out[o_out : o_out + n].
-    par, v and out may be the same float64 buffer (the simulation kernel's one-buffer layout).
-    One line per term of `FRICTION_TERMS_TABLE`, each calling the term's own law.
-    """
-    for j in range(n):
-        x = v[o_v + j]
-        tau = 0.0
-        b = o_par + _VISCOUS * n + j
-        if par[b] != 0.0:
-            tau += _viscous_c(x, par[b + n])
-        b = o_par + _COULOMB * n + j
-        if par[b] != 0.0:
-            tau += _coulomb_c(x, par[b + n], par[b + 2 * n])
-        b = o_par + _STRIBECK * n + j
-        if par[b] != 0.0:
-            tau += _stribeck_c(x, par[b + n], par[b + 2 * n], par[b + 3 * n], par[b + 4 * n],
-                               par[b + 5 * n])
-        b = o_par + _SIGMOID * n + j
-        if par[b] != 0.0:
-            tau += _sigmoid_c(x, par[b + n], par[b + 2 * n], par[b + 3 * n])
-        out[o_out + j] = tau
-
-
-@njit(cache=True)
-def friction_torque_numba(params, v, out):  # pragma: no cover - compiled
-    """τ_f into out (n,) for velocities v (n,) and the flat parameters (`to_flat`)."""
-    friction_torque_flat(params, 0, v.shape[0], v, 0, out, 0)
-
-
-@njit(cache=True)
-def _friction_rows(params, v, out):  # pragma: no cover - compiled
-    """τ_f of every row of v (m, n) into out (m, n): the numpy path's call of the same law."""
-    n = v.shape[1]
-    for r in range(v.shape[0]):
-        friction_torque_flat(params, 0, n, v[r], 0, out[r], 0)

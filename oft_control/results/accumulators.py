@@ -3,7 +3,7 @@
 Both integration loops add each step to a member's accumulator row with `accumulate_sample`:
 the compiled loop on its one flat buffer (`simulation.kernels.observe`), the numpy loop
 through `accumulate` for its (B, n) arrays — as both evaluate the plant's friction with
-`model.friction.friction_torque_flat`. The columns of the row are those of
+`model.friction_law.friction_torque_flat`. The columns of the row are those of
 `metrics.STREAM_FIELDS` (compile-time constants here: `results/metrics.py` is one of the
 `_compiled_cache.COMPILED_SOURCES`, so editing it re-compiles this file's cached code).
 `metrics.accumulate_series` computes the same row from whole saved series (vectorised over

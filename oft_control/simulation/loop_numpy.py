@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from ..results.accumulators import accumulate
 from .options import on_step_every
 from .plan import Plan, RawRun
 from .sensor import MeasurementNoise, quantize
@@ -63,6 +62,9 @@ class NumpyLoop:
         self.on_step_every = on_step_every(plan.h)
         self.noise, self.post_sample = noise, post_sample
         self.keep_log, self.streaming = keep_log, streaming
+        if streaming:                         # compiled (numba): imported only when needed
+            from ..results.accumulators import accumulate
+            self.accumulate = accumulate
         self.limit, self.h, self.m = plan.limit, plan.h, plan.per_sample
         self.hold = bool(self.m) and plan.hold_reference
         self.k_final, self.k_after = plan.final_window_start, plan.after5_start
@@ -127,7 +129,7 @@ class NumpyLoop:
         """Accumulate the metrics (batches) and log every `log_every`-th and the last step."""
         qm = self.held[0] if self.m else s.q
         if self.streaming:
-            accumulate(self.raw.stream, k, self.plan.ref.q[2 * k], np.atleast_2d(s.q),
+            self.accumulate(self.raw.stream, k, self.plan.ref.q[2 * k], np.atleast_2d(s.q),
                        np.atleast_2d(tc), np.atleast_2d(tau_a), self.limit,
                        self.k_final, self.k_after)
         if self.keep_log and (k % self.plan.log_every == 0 or k == self.plan.steps):

@@ -8,8 +8,8 @@ import pytest
 from oft_control.errors import ConfigError
 from oft_control.model.friction import (CICESE_TWO_LINK_FRICTION, FLAT_FIELDS, PANDA_SIGMOID_FRICTION,
                                   JointFriction, coulomb_mode_rate, friction_preset,
-                                  friction_torque_flat, friction_torque_numba,
                                   from_urdf_dynamics, parse_model)
+from oft_control.model.friction_law import friction_torque_flat, friction_torque_numba
 from oft_control.model.catalog import URDF_DIR
 
 STRIBECK = JointFriction("stribeck", viscous=[0.5, 0.2], coulomb=[2.0, 1.0], static=[3.0, 1.5],

@@ -20,17 +20,27 @@ a 20 s run), and a batch member equals its single run bit for bit.
 The modules, one concept each: `layout` (the buffer layout), `law` (reading, law, plant
 input), `observe` (log row, metric accumulators), `steps` (the RK4 stages), `loop` (the
 buffer of a run and the time loop, `integrate`, `integrate_external`), `sample` (one
-controller stepped sample by sample, for `experiments.online`).
+controller stepped sample by sample, for `experiments.online`) and `sample_buffer` (its
+buffer), `ahead_of_time` (the same kernels compiled into an extension module, which the loops
+use when it is built: no numba import, no JIT start). Only `law`, `observe`, `steps` and
+`sample` import numba.
 """
 
 from __future__ import annotations
 
+from .ahead_of_time import entry_points
 from .layout import W_QM, W_Z, log_offsets, work_offsets
 from .loop import integrate, integrate_external
-from .sample import sample_buffer, sample_step
+from .sample_buffer import sample_buffer
 
-__all__ = ["W_QM", "W_Z", "integrate", "integrate_external", "log_offsets", "sample_buffer",
-           "sample_step", "unsupported", "work_offsets"]
+__all__ = ["W_QM", "W_Z", "entry_points", "integrate", "integrate_external", "log_offsets",
+           "sample_buffer", "sample_step", "unsupported", "work_offsets"]
+
+
+def sample_step():
+    """The compiled per-sample step (`sample._sample_step`) of this process's kernels
+    (`ahead_of_time.entry_points`)."""
+    return entry_points().sample_step
 
 
 def unsupported(controllers, plant=None) -> str:

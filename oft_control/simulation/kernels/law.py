@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ...model.friction import friction_torque_flat
+from ...model.friction_law import friction_torque_flat
 from .layout import (
     ADAPTIVE,
     CHUNK,
@@ -18,13 +18,19 @@ from .layout import (
     W_HIST,
     W_Q,
     W_QM,
+    WORK_OFFSETS,
     WR,
     B,
     D,
     N,
     P,
-    _wo,
 )
+
+
+@njit(cache=True)
+def _wo(ci, name):
+    """The column of work-row entry `name` (a `layout.W_*`) in a member's work row."""
+    return ci[WORK_OFFSETS + name]
 
 
 @njit(cache=True)
@@ -104,7 +110,7 @@ def _control(ci, f, par, gi, o_qm, o_z, o_tau, o_zd, o_e, o_tf, o_te, o_th, need
 @njit(cache=True)
 def _plant_input(ci, f, o_tau, pvs, pta, lim):
     """τ_a = sat(τ) − τ_f(v_stage) into the plant's torque input (one member); τ_f is the
-    plant friction's own compiled law (`friction.friction_torque_flat`)."""
+    plant friction's own compiled law (`friction_law.friction_torque_flat`)."""
     n = ci[N]
     if ci[FRICTION]:
         friction_torque_flat(f, ci[O_FRIC], n, f, pvs, f, pta)

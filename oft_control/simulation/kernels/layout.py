@@ -4,7 +4,6 @@ scalars, the work and log rows of the float buffer `f`, and a member's parameter
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 CONFIG = ("n", "p", "nz", "members", "adaptive", "per_sample", "delay", "log_every", "steps",
           "noise_chunk", "k_final", "k_after", "ref", "ref_width", "par", "par_width", "work",
@@ -61,8 +60,3 @@ def log_offsets(n: int, nz: int) -> np.ndarray:
 def member_parameters(controller, limit: np.ndarray) -> np.ndarray:
     """The controller's `kernel_parameters` vector followed by τ_max (the kernel's layout)."""
     return np.concatenate([controller.kernel_parameters()["vector"], limit]).astype(float)
-
-
-@njit(cache=True)
-def _wo(ci, name):
-    return ci[WORK_OFFSETS + name]

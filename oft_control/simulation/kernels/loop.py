@@ -59,7 +59,7 @@ from .layout import (
     member_parameters,
     work_offsets,
 )
-from .steps import _stage, _stage_external
+from .ahead_of_time import entry_points
 
 
 def _buffer(plan, controllers, plant, raw, keep_log, streaming, noise_block):
@@ -169,7 +169,7 @@ def _loop(plan, ci, f, view, robot, nb, threads, noise, chunk, on_step=None) -> 
         a_flat = acc.reshape(-1)
         qsT, vsT, taT, accT = qs.T, vs.T, ta.T, acc.T
         par_aba = pin.abaInParallel
-    stage = _stage
+    stage = entry_points().stage
     every, h = on_step_every(plan.h), plan.h
     if on_step is not None and nb != 1:
         raise ConfigError("on_step observes one run, not a batch")
@@ -230,7 +230,7 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
     zero = np.zeros(n)
     engine.reset(q[0], v[0])
     q_now, v_now = np.array(q[0], float), np.array(v[0], float)
-    stage, step, state = _stage_external, engine.step, engine.state
+    stage, step, state = entry_points().stage_external, engine.step, engine.state
     every = on_step_every(plan.h)
     start = time.perf_counter()
     with np.errstate(all="ignore"):
@@ -238,8 +238,8 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
             if noise is not None and k % m == 0 and (k // m) % chunk == 0:
                 noise.refill()              # in order: block k // m of every member
                 view["noise"][:] = noise.values
-            if k > 0:
-                q_now, v_now = state()
+            if k > 0:                       # float64 arrays, as the kernel reads them
+                q_now, v_now = (np.asarray(x, dtype=np.float64) for x in state())
             alive = stage(k, 0, ci, f, q_now, v_now, zero) != 0
             if on_step is not None and alive and k % every == 0:
                 on_step(k * plan.h, q_now)

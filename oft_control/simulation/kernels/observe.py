@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 
 from ...results.accumulators import accumulate_sample
+from .law import _wo
 from .layout import (
     K_AFTER,
     K_FINAL,
@@ -26,7 +27,6 @@ from .layout import (
     WR,
     B,
     N,
-    _wo,
 )
 
 

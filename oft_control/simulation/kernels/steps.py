@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .law import _control, _plant_input, _read_sensor
+from .law import _control, _plant_input, _read_sensor, _wo
 from .layout import (
     FRICTION,
     HOLD_REF,
@@ -43,7 +43,6 @@ from .layout import (
     M,
     N,
     P,
-    _wo,
 )
 from .observe import _accumulate, _log_row
 

@@ -1,0 +1,188 @@
+"""The compiled kernels built ahead of time, so that a run loads machine code without numba.
+
+numba's JIT compiles the kernels on their first call and caches the machine code (`warm`), but
+loading that cache still costs each process numba's import (≈ 0.2 s) and the start of its
+compiler (≈ 0.3–0.6 s), more than the two-link arm's whole 20 s loop. The same functions are
+therefore also compiled ahead of time by numba's ``pycc`` into one extension module holding
+the entry points of `EXPORTS`, built once by ``make`` (``python -m oft_control.simulation.warm``,
+≈ 10 s, needs a C compiler). It loads in under a millisecond and computes what the JIT
+computes, bit for bit (`tests/simulation/test_ahead_of_time.py`).
+
+The module's name holds a key: the digest of the compiled sources
+(`_compiled_cache.COMPILED_SOURCES`) and of numba's and llvmlite's version files, with numpy's
+version. An edited kernel or an upgraded compiler finds no module of its key and runs on the
+JIT, as before — never stale machine code. `entry_points` is the one place the loops get their
+kernels from; ``OFT_AHEAD_OF_TIME=0`` makes it hand out numba's dispatchers instead.
+
+The module lives next to numba's cache: in ``$NUMBA_CACHE_DIR/oft_control`` when that is set,
+else in this folder's ``__pycache__`` when it is writable, else in oft's disk cache
+(``~/.cache/oft_control/kernels``).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import importlib.machinery
+import importlib.util
+import logging
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+from ..._compiled_cache import COMPILED_SOURCES, sources_digest
+from ...errors import ConfigError
+from ...model.disk_cache import cache_root
+
+log = logging.getLogger(__name__)
+
+PREFIX = "oft_kernels_"
+"""The module's name is PREFIX + the first 16 hex digits of its key."""
+EXT_SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
+"""This interpreter's extension-module ending (Python version, ABI, platform)."""
+SWITCH = "OFT_AHEAD_OF_TIME"
+"""Environment variable: ``0`` runs the kernels on numba's JIT even when the module is built."""
+
+
+@dataclass(frozen=True)
+class Export:
+    """One entry point of the module: its name there, the numba function it compiles
+    (``module``: a module of this package, ``function``: its name) and the one signature it is
+    compiled for (``ci``, ``f`` are the loop's C-contiguous buffers; arrays from outside, such as
+    another engine's state, may have any strides)."""
+
+    name: str
+    module: str
+    function: str
+    signature: str
+
+
+EXPORTS = (
+    Export("stage", "steps", "_stage", "i8(i8, i8, i8[::1], f8[::1], f8[:])"),
+    Export("stage_external", "steps", "_stage_external",
+           "i8(i8, i8, i8[::1], f8[::1], f8[:], f8[:], f8[:])"),
+    Export("sample_step", "sample", "_sample_step", "i8(i8[::1], f8[::1], i8, i8, i8, f8[:], i8, i8)"),
+)
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The kernels a loop calls, and where their machine code comes from (``source``)."""
+
+    stage: Callable[..., int]
+    stage_external: Callable[..., int]
+    sample_step: Callable[..., int]
+    source: str
+
+
+def key() -> str:
+    """SHA-256 of the compiled sources, numba's and llvmlite's version files and numpy's
+    version: what the module's machine code depends on (≈ 0.3 ms, no numba import)."""
+    import numpy as np
+
+    h = hashlib.sha256(sources_digest(Path(__file__).resolve().parents[2], COMPILED_SOURCES)
+                       .encode())
+    for package in ("numba", "llvmlite"):
+        spec = importlib.util.find_spec(package)
+        if spec is None or spec.origin is None:
+            raise ConfigError(f"{package} is not installed: the compiled kernels need it "
+                              f"(pip install -e .)")
+        h.update((Path(spec.origin).parent / "_version.py").read_bytes())
+    h.update(np.__version__.encode())
+    return h.hexdigest()
+
+
+def place() -> Path | None:
+    """The folder of the module (see the module docstring), or None when there is none."""
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    if custom:
+        return Path(custom) / "oft_control"
+    tree = Path(__file__).resolve().parent / "__pycache__"
+    if os.access(tree if tree.is_dir() else tree.parent, os.W_OK):
+        return tree
+    root = cache_root()
+    return None if root is None else root / "kernels"
+
+
+def module_path() -> Path | None:
+    """Where the module of today's key is (or would be built)."""
+    folder = place()
+    return None if folder is None else folder / f"{PREFIX}{key()[:16]}{EXT_SUFFIX}"
+
+
+def load() -> ModuleType | None:
+    """The module of today's key, or None when it is not built, switched off or unloadable
+    (the last is logged)."""
+    if os.environ.get(SWITCH, "1").strip() == "0":
+        return None
+    path = module_path()
+    if path is None or not path.is_file():
+        return None
+    try:
+        spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
+        if spec is None or spec.loader is None:
+            raise ImportError("no loader for the file")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        missing = [e.name for e in EXPORTS if not callable(getattr(module, e.name, None))]
+        if missing:
+            raise ImportError(f"it lacks {missing}")
+    except (ImportError, OSError) as exc:
+        log.warning("the ahead-of-time kernels %s do not load (%s); running on numba's JIT "
+                    "(rebuild: python -m oft_control.simulation.warm)",
+                    path, exc)
+        return None
+    return module
+
+
+def jit_entry_points() -> Kernels:
+    """numba's dispatchers of `EXPORTS` (importing numba; compiled or loaded on first call)."""
+    functions = [getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
+                 for e in EXPORTS]
+    return Kernels(*functions, source="numba's JIT")
+
+
+@functools.cache
+def entry_points() -> Kernels:
+    """The kernels of this process: the ahead-of-time module when it is built for today's key,
+    else numba's JIT (decided once per process)."""
+    module = load()
+    if module is None:
+        return jit_entry_points()
+    return Kernels(*(getattr(module, e.name) for e in EXPORTS),
+                   source=f"ahead of time ({module.__file__})")
+
+
+def build() -> Path:
+    """Compile `EXPORTS` into the module of today's key and return its path (≈ 10 s). The
+    module is written to a temporary folder and renamed into place, so concurrent builds and
+    runs see a whole module or none; modules of other keys in the folder are removed."""
+    target = module_path()
+    if target is None:
+        raise ConfigError("no folder to build the ahead-of-time kernels in: set NUMBA_CACHE_DIR "
+                          "or OFT_CACHE_DIR to a writable folder")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # numba.pycc is "pending deprecation" since 0.57
+        from numba.pycc import CC
+    target.parent.mkdir(parents=True, exist_ok=True)
+    name = target.name.split(".")[0]
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".oft-build-") as tmp:
+        cc = CC(name)
+        cc.output_dir, cc.output_file, cc.verbose = tmp, target.name, False
+        for e in EXPORTS:
+            function = getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
+            cc.export(e.name, e.signature)(function.py_func)
+        cc.compile()
+        os.replace(Path(tmp) / target.name, target)
+    for other in target.parent.glob(f"{PREFIX}*{EXT_SUFFIX}"):
+        if other != target:
+            other.unlink(missing_ok=True)
+    entry_points.cache_clear()
+    return target
+
