@@ -10,6 +10,7 @@ import numpy as np
 
 from ..blas_threads import one_blas_thread
 from ..errors import ConfigError
+from .bound_cache import remembered
 from .gains import OFTGains
 from .stability import ArmPostures, SampledLoop, adaptation_bound, arm_stability_bound
 
@@ -216,6 +217,7 @@ def friction_adaptation_gains(torque_limit, peak_required_torque, column_peaks,
     return (s.gamma_scale * s.share * margin / cols).ravel()
 
 
+@remembered()
 @one_blas_thread
 def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float
                     ) -> np.ndarray:
@@ -243,6 +245,7 @@ def scale_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: flo
     return scale
 
 
+@remembered()
 @one_blas_thread
 def scale_adaptation_to_margin(gains, postures: ArmPostures, loop: SampledLoop, margin: float,
                                steps: int = 12) -> np.ndarray:

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..blas_threads import one_blas_thread
 from ..errors import ConfigError
+from .bound_cache import remembered
 
 
 @dataclass(frozen=True)
@@ -321,6 +322,7 @@ class LoopBound:
     adaptation_share: float = 0.0
 
 
+@remembered(LoopBound)
 @one_blas_thread
 def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 3,
                         upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
@@ -359,6 +361,7 @@ def arm_stability_bound(gains, postures: ArmPostures, loop: SampledLoop, candida
                      0.0 if param is None else float(param.sum()))
 
 
+@remembered(LoopBound)
 @one_blas_thread
 def adaptation_bound(gains, postures: ArmPostures, loop: SampledLoop, candidates: int = 5,
                      upper: float = 1e6, tolerance: float = 2e-3) -> LoopBound:
