@@ -23,6 +23,7 @@ import logging
 import os
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -114,8 +115,9 @@ def _encode(value) -> bytes:
     """An array as ``.npy`` bytes; a dataclass of numbers and arrays as ``.npz`` of its fields."""
     buffer = io.BytesIO()
     if dataclasses.is_dataclass(value):
-        np.savez(buffer, **{f.name: np.asarray(getattr(value, f.name))
-                            for f in dataclasses.fields(value)})
+        fields: dict[str, Any] = {f.name: np.asarray(getattr(value, f.name))
+                                  for f in dataclasses.fields(value)}
+        np.savez(buffer, **fields)
     else:
         np.save(buffer, np.asarray(value), allow_pickle=False)
     return buffer.getvalue()

@@ -9,8 +9,8 @@ the entry points of `EXPORTS`, built once by ``make`` (``python -m oft_control.s
 computes, bit for bit (`tests/simulation/test_ahead_of_time.py`).
 
 The module's name holds a key: the digest of the compiled sources
-(`_compiled_cache.COMPILED_SOURCES`) and of numba's and llvmlite's version files, with numpy's
-version. An edited kernel or an upgraded compiler finds no module of its key and runs on the
+(`_compiled_cache.COMPILED_SOURCES`), of this file and of numba's and llvmlite's version files,
+with numpy's version. An edited kernel or an upgraded compiler finds no module of its key and runs on the
 JIT, as before — never stale machine code. `entry_points` is the one place the loops get their
 kernels from; ``OFT_AHEAD_OF_TIME=0`` makes it hand out numba's dispatchers instead.
 
@@ -80,12 +80,14 @@ class Kernels:
 
 
 def key() -> str:
-    """SHA-256 of the compiled sources, numba's and llvmlite's version files and numpy's
-    version: what the module's machine code depends on (≈ 0.3 ms, no numba import)."""
+    """SHA-256 of the compiled sources, this file (`EXPORTS`' signatures), numba's and
+    llvmlite's version files and numpy's version: what the module's machine code depends on
+    (≈ 0.3 ms, no numba import)."""
     import numpy as np
 
     h = hashlib.sha256(sources_digest(Path(__file__).resolve().parents[2], COMPILED_SOURCES)
                        .encode())
+    h.update(Path(__file__).read_bytes())
     for package in ("numba", "llvmlite"):
         spec = importlib.util.find_spec(package)
         if spec is None or spec.origin is None:
@@ -141,9 +143,9 @@ def load() -> ModuleType | None:
 
 def jit_entry_points() -> Kernels:
     """numba's dispatchers of `EXPORTS` (importing numba; compiled or loaded on first call)."""
-    functions = [getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
-                 for e in EXPORTS]
-    return Kernels(*functions, source="numba's JIT")
+    functions = {e.name: getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
+                 for e in EXPORTS}
+    return Kernels(**functions, source="numba's JIT")
 
 
 @functools.cache
@@ -153,7 +155,7 @@ def entry_points() -> Kernels:
     module = load()
     if module is None:
         return jit_entry_points()
-    return Kernels(*(getattr(module, e.name) for e in EXPORTS),
+    return Kernels(**{e.name: getattr(module, e.name) for e in EXPORTS},
                    source=f"ahead of time ({module.__file__})")
 
 

@@ -13,6 +13,7 @@ from ...errors import ConfigError
 from ...results.metrics import SETTLE_TOLERANCE_RAD
 from ..options import on_step_every
 from ..sensor import MeasurementNoise, SensorModel
+from .ahead_of_time import entry_points
 from .layout import (
     ADAPTIVE,
     CHUNK,
@@ -59,7 +60,6 @@ from .layout import (
     member_parameters,
     work_offsets,
 )
-from .ahead_of_time import entry_points
 
 
 def _buffer(plan, controllers, plant, raw, keep_log, streaming, noise_block):
