@@ -12,9 +12,12 @@ from .plants import bench_plants, format_plants
 from .single import ROBOTS, bench_batch, bench_single, make_setup
 
 
-def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: str) -> str:
-    """The benchmark table as Markdown."""
-    out = [f"machine: {os.cpu_count()} CPUs, load average at start {load}", ""]
+def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: str,
+                  kernels: str = "") -> str:
+    """The benchmark table as Markdown (`kernels`: where the compiled loop's machine code came
+    from, `simulation.kernels.entry_points().source`)."""
+    out = [f"machine: {os.cpu_count()} CPUs, load average at start {load}"
+           + (f"; compiled kernels: {kernels}" if kernels else ""), ""]
     dur = rows[0]["duration_s"] if rows else 20.0
     out.append(f"| robot | n | p | backend | wall {dur:g} s run (s) | real-time factor | loop only (s) "
                "| µs / eval | ABA µs/call (share) | kernel µs/eval | Y_d, Ẏ_d precompute (s) "
@@ -84,11 +87,13 @@ def run_bench(robots=ROBOTS, duration: float = 20.0, dt: float = 1e-3, reps: int
     if online_ticks:
         log(f"[bench] OnlineController.step latency, {online_ticks} ticks per row …")
         online_rows = bench_online(robots, online_ticks)
-    report = format_report(rows, batch, ivp_row, load)
+    from ..simulation.kernels import entry_points
+    kernels = entry_points().source
+    report = format_report(rows, batch, ivp_row, load, kernels)
     if plant_rows:
         report += "\n\nplants (compiled loop; friction: viscous 0.1 N·m·s/rad + Coulomb 0.5 N·m " \
                   "per joint, ε = 0.01 rad/s):\n\n" + format_plants(plant_rows)
     if online_rows:
         report += "\n\n" + format_online(online_rows)
     return {"rows": rows, "batch": batch, "solve_ivp": ivp_row, "plants": plant_rows,
-            "online": online_rows, "load_average": load, "report": report}
+            "online": online_rows, "load_average": load, "kernels": kernels, "report": report}

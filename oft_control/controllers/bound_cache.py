@@ -6,8 +6,9 @@ over a trajectory's postures: ≈ 0.2 s for the UR5 at 1 kHz, and ≈ 0.25 s mor
 scipy.linalg and threadpoolctl, which nothing else of a run needs. The same gains, postures,
 sampler and margin always give the same answer, so `remembered` keys a call by exactly its
 arguments' bytes (arrays by dtype, shape and contents, numbers by their exact repr) and by the
-code that computes it (`sizing.py`, `stability.py`, this file, numpy's and scipy's versions),
-and keeps the answer in the disk cache (`model.disk_cache`, ``$OFT_CACHE_DIR``): an entry is
+code that computes it (`sizing.py`, `stability.py`, this file as they were when imported,
+numpy's and scipy's versions, numpy's BLAS/LAPACK build and the CPU, whose kernels OpenBLAS
+picks at run time), and keeps the answer in the disk cache (`model.disk_cache`, ``$OFT_CACHE_DIR``): an entry is
 never stale, only absent, and a cached call returns what the computation returned, bit for
 bit. Entries are a few hundred bytes; the folder keeps the `MAX_ENTRIES` most recently used.
 """
@@ -38,9 +39,22 @@ MAX_ENTRIES = 4096
 _CODE = ("sizing.py", "stability.py", "bound_cache.py")
 
 
-@functools.cache
-def _code_key() -> bytes:
-    """The code and library versions the factors depend on (part of every key)."""
+def _cpu() -> str:
+    """The processor's model name (Linux: /proc/cpuinfo), else `platform.processor()`."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return f"{platform.machine()} {platform.processor()}"
+
+
+def code_key() -> bytes:
+    """The code, library builds and processor the answers depend on (part of every key)."""
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for name in _CODE:
@@ -48,8 +62,15 @@ def _code_key() -> bytes:
     spec = importlib.util.find_spec("scipy")
     if spec is not None and spec.origin is not None:
         h.update((Path(spec.origin).parent / "version.py").read_bytes())
-    h.update(f"numpy {np.__version__}".encode())
+    deps = getattr(getattr(np, "__config__", None), "CONFIG", {}).get("Build Dependencies", {})
+    h.update(f"numpy {np.__version__} {deps.get('blas')} {deps.get('lapack')} {_cpu()}"
+             .encode())
     return h.digest()
+
+
+CODE_KEY = code_key()
+"""`code_key` when this module was imported (with `sizing` and `stability`): an edit made
+after that is not what this process computes with, so its entries keep the old key."""
 
 
 class _Unkeyable(TypeError):
@@ -81,7 +102,7 @@ def _feed(h, value) -> None:
 
 def call_key(func, args, kwargs) -> str | None:
     """SHA-256 of the function, its arguments and the code (None: an argument has no byte form)."""
-    h = hashlib.sha256(_code_key())
+    h = hashlib.sha256(CODE_KEY)
     h.update(f"{func.__module__}.{func.__qualname__}\0".encode())
     try:
         _feed(h, tuple(args))

@@ -35,8 +35,7 @@ def cache_is_cold() -> bool:
     (`oft_control/simulation/kernels/steps.py`). A stale JIT cache counts as warm."""
     from .kernels.ahead_of_time import SWITCH, module_path
 
-    built = module_path()
-    if os.environ.get(SWITCH, "1").strip() != "0" and built is not None and built.is_file():
+    if os.environ.get(SWITCH, "1").strip() != "0" and module_path() is not None:
         return False
     custom = os.environ.get("NUMBA_CACHE_DIR")
     place = (Path(custom) if custom

@@ -56,6 +56,35 @@ def test_sizing_factors_are_cached_too(cache, monkeypatch):
     assert np.array_equal(scale_to_margin(*_case(), 2.0), first)
 
 
+def test_the_adaptive_bound_and_its_sizing_are_cached_alike(cache, monkeypatch):
+    """adaptation_bound with a regressor, without one, and with a Γ whose stiffness overflows,
+    and scale_adaptation_to_margin: the cached answers equal the computed ones, field types
+    included."""
+    from oft_control.controllers.sizing import scale_adaptation_to_margin
+    from oft_control.controllers.stability import adaptation_bound
+
+    gains, postures, loop = _case()
+    gains = dataclasses.replace(gains, k_damping=np.full(3, 40.0), k_stiffness=np.full(3, 40.0),
+                                adaptation_gain=np.full(4, 50.0))
+    rich = ArmPostures(postures.times, postures.inverse_inertia,
+                       np.random.default_rng(0).normal(size=(2, 3, 4)))
+    calls = [lambda: adaptation_bound(gains, rich, loop),
+             lambda: adaptation_bound(gains, postures, loop),
+             lambda: adaptation_bound(dataclasses.replace(gains, adaptation_gain=np.full(4, 1e308)),
+                                      rich, loop),
+             lambda: scale_adaptation_to_margin(gains, rich, loop, 3.0)]
+    first = [call() for call in calls]
+    monkeypatch.setattr(stability, "spectral_radius", _broken)
+    for a, call in zip(first, calls):
+        b = call()
+        if dataclasses.is_dataclass(a):
+            for f in dataclasses.fields(a):
+                x, y = getattr(a, f.name), getattr(b, f.name)
+                assert type(x) is type(y) and np.array_equal(x, y), f.name
+        else:
+            assert np.array_equal(a, b) and b.dtype == a.dtype
+
+
 def test_any_changed_argument_is_another_entry(cache, monkeypatch):
     """One posture's inertia one ulp off, another K_ϑ, a keyword argument: each is computed."""
     arm_stability_bound(*_case())
@@ -81,10 +110,16 @@ def test_a_damaged_entry_is_recomputed(cache):
 
 
 def test_no_cache_folder_no_entry(tmp_path, monkeypatch):
-    """OFT_CACHE_DIR set empty switches the cache off; an unkeyable argument is computed."""
+    """OFT_CACHE_DIR set empty switches the cache off (nothing written under HOME or
+    XDG_CACHE_HOME, both pointed here); an unkeyable argument is computed."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.setenv("OFT_CACHE_DIR", "")
     arm_stability_bound(*_case())
-    assert list(tmp_path.iterdir()) == []
+    assert list(tmp_path.rglob("*.npy")) == []
+    monkeypatch.delenv("OFT_CACHE_DIR")             # the check can see an entry written here
+    arm_stability_bound(*_case())
+    assert len(list(tmp_path.rglob("*.npy"))) == 1
     assert bound_cache.call_key(arm_stability_bound, (object(),), {}) is None
 
 

@@ -38,7 +38,8 @@ def _runs(**spec_fields):
                                               "noise_std_rad", "delay_samples")
               if k in spec_fields}
     plant = {k: spec_fields.pop(k) for k in ("engine", "friction") if k in spec_fields}
-    spec = RunSpec(**spec_fields, sensor=SensorModel(**sensor), plant=PlantSpec(**plant))
+    spec = RunSpec(**spec_fields, sensor=SensorModel(**sensor), plant=PlantSpec(**plant),
+                   backend="numba")
     aot.entry_points.cache_clear()
     assert aot.entry_points().source.startswith("ahead of time")
     first = simulate_built(build_run(spec))
@@ -125,51 +126,143 @@ def test_a_default_run_imports_no_numba(tmp_path):
 
 
 def test_switched_off_or_another_key_runs_on_the_jit(monkeypatch):
-    """OFT_AHEAD_OF_TIME=0, or sources whose digest differs from the module's key (an edited
-    kernel), give numba's dispatchers."""
+    """OFT_AHEAD_OF_TIME=0, or a process whose sources have another key than every built
+    module (an edited kernel), give numba's dispatchers."""
     monkeypatch.setenv(aot.SWITCH, "0")
     aot.entry_points.cache_clear()
     assert aot.load() is None and aot.entry_points().source == "numba's JIT"
     monkeypatch.delenv(aot.SWITCH)
-    before = aot.module_path()
-    monkeypatch.setattr(aot, "sources_digest", lambda *a: "an edited source")
-    after = aot.module_path()
-    assert after != before and not after.is_file()
+    monkeypatch.setattr(aot, "PROCESS_KEY", "f" * 64)
+    assert aot.module_path() is None
     aot.entry_points.cache_clear()
     assert aot.entry_points().source == "numba's JIT"
     aot.entry_points.cache_clear()
 
 
-def test_the_key_holds_the_compiler_versions(monkeypatch):
-    """numpy's version is in the key (numba's and llvmlite's version files too, read from
-    their packages)."""
+def test_the_key_holds_sources_and_compiler_versions(tmp_path, monkeypatch):
+    """The key changes with a compiled source's bytes, with numba's version file and with
+    numpy's version; the process's key is the one taken at import."""
     first = aot.key()
+    assert first == aot.PROCESS_KEY
+    real = aot.sources_digest
+    monkeypatch.setattr(aot, "sources_digest", lambda *a: real(*a) + "edited")
+    assert aot.key() != first
+    monkeypatch.setattr(aot, "sources_digest", real)
+    (tmp_path / "numba").mkdir()
+    (tmp_path / "numba" / "_version.py").write_text("version_json = '0.0.1'\n")
+    find = aot.importlib.util.find_spec
+
+    def other_numba(name, *args):
+        spec = find(name, *args)
+        if name == "numba":
+            spec = aot.importlib.machinery.ModuleSpec("numba", None,
+                                                      origin=str(tmp_path / "numba" / "x.py"))
+        return spec
+
+    monkeypatch.setattr(aot.importlib.util, "find_spec", other_numba)
+    assert aot.key() != first
+    monkeypatch.setattr(aot.importlib.util, "find_spec", find)
     monkeypatch.setattr(np, "__version__", "0.0.0")
     assert aot.key() != first
 
 
+def test_a_source_edited_during_the_build_is_refused(tmp_path, monkeypatch):
+    """build_here with the sources' key changed during the compile (pycc replaced by a stub
+    that writes a file): KernelBuildError, no module in the folder."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # numba.pycc is "pending deprecation"
+        import numba.pycc
+
+    class StubCC:
+        def __init__(self, name):
+            self.output_dir = self.output_file = ""
+
+        def export(self, name, signature):
+            return lambda f: f
+
+        def compile(self):
+            open(os.path.join(self.output_dir, self.output_file), "wb").close()
+            monkeypatch.setattr(aot, "key", lambda: "edited during the compile")
+
+    monkeypatch.setattr(numba.pycc, "CC", StubCC)
+    with pytest.raises(aot.KernelBuildError, match="changed during the build"):
+        aot.build_here(tmp_path / "out")
+    assert list((tmp_path / "out").glob(f"*{aot.EXT_SUFFIX}")) == []
+
+
+def test_another_engines_state_of_the_wrong_shape_is_refused():
+    """A stepping engine whose state() gives (n, 1) columns: a ConfigError naming the engine
+    and the shapes (the kernel reads (n,) float64 arrays)."""
+    import pinocchio as pin
+
+    from oft_control.errors import ConfigError
+    from oft_control.experiments.run_spec import RunSpec, build_run
+    from oft_control.model.engines import Engine
+    from oft_control.simulation.loop_stepping import simulate_stepping
+    from oft_control.simulation.sensor import SensorModel
+
+    class ColumnEuler:
+        def __init__(self, plant, dt):
+            self.robot, self.dt = plant.robot, dt
+
+        def reset(self, q, v):
+            self.q, self.v = np.array(q, float), np.array(v, float)
+
+        def step(self, tau):
+            a = pin.aba(self.robot.model, self.robot.data, self.q, self.v, np.asarray(tau))
+            self.v = self.v + self.dt * a
+            self.q = self.q + self.dt * self.v
+
+        def state(self):
+            return self.q.reshape(-1, 1), self.v.reshape(-1, 1)
+
+        def config(self):
+            return {}
+
+    built = build_run(RunSpec(duration=0.05, sensor=SensorModel(sample_rate_hz=1000.0)))
+    with pytest.raises(ConfigError, match=r"ColumnEuler.state\(\) gave q, v of shapes \(2, 1\)"):
+        simulate_stepping(built.plant, built.controller, Engine("euler", "test", factory="x:y"),
+                          built.options, build=ColumnEuler)
+
+
 def test_a_broken_module_is_refused_with_a_warning(tmp_path, monkeypatch, caplog):
     """A file of the right name that is no extension module: not loaded, logged, the JIT runs."""
-    monkeypatch.setattr(aot, "place", lambda: tmp_path)
-    aot.module_path().write_bytes(b"not an ELF file")
+    monkeypatch.setattr(aot, "places", lambda: [tmp_path])
+    (tmp_path / aot.module_name()).write_bytes(b"not an ELF file")
     assert aot.load() is None
     assert "do not load" in caplog.text and str(tmp_path) in caplog.text
 
 
-def test_the_build_writes_a_whole_module_and_removes_other_keys(tmp_path, monkeypatch):
-    """build() in a fresh folder: today's module (loads, runs a stage), no temporary folder
-    left, a module of another key removed; cache_is_cold() is False for it."""
-    monkeypatch.setattr(aot, "place", lambda: tmp_path)
-    old = tmp_path / f"{aot.PREFIX}0123456789abcdef{aot.EXT_SUFFIX}"
-    old.write_bytes(b"")
-    path = aot.build()
-    assert path == aot.module_path() and path.is_file() and not old.exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
-    module = aot.load()
-    assert module is not None and all(callable(getattr(module, e.name)) for e in aot.EXPORTS)
+def test_the_build_writes_a_whole_module_and_keeps_the_last_used(tmp_path, monkeypatch):
+    """build(folder) in a fresh interpreter: this process's module, no temporary folder left;
+    of six modules of other keys (other checkouts) the KEEP_MODULES = 4 used last are kept. The
+    module found there runs a 0.3 s sampled run equal bit for bit to the JIT's, and
+    cache_is_cold() is False for it."""
+    for k in range(6):
+        other = tmp_path / f"{aot.PREFIX}{k:016x}{aot.EXT_SUFFIX}"
+        other.write_bytes(b"")
+        os.utime(other, (1e9 + k, 1e9 + k))
+    path = aot.build(tmp_path)
+    assert path == tmp_path / aot.module_name() and path.is_file()
+    kept = {f"{aot.PREFIX}{k:016x}{aot.EXT_SUFFIX}" for k in (2, 3, 4, 5)}
+    assert {p.name for p in tmp_path.iterdir()} == kept | {path.name}
+    monkeypatch.setattr(aot, "places", lambda: [tmp_path])
+    assert aot.module_path() == path
+    first, second = _runs(duration=0.3, sample_rate_hz=1000.0)
+    _same(first, second)
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))   # no JIT index there
     assert not cache_is_cold()
     aot.entry_points.cache_clear()
+
+
+def test_a_failed_compile_is_a_clear_error(tmp_path):
+    """build() into a path that is a file: KernelBuildError naming the folder."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(aot.KernelBuildError, match="failed"):
+        aot.build(blocker)
 
 
 def test_a_failed_build_leaves_runs_on_the_jit(monkeypatch, capsys):

@@ -15,8 +15,13 @@ JIT, as before — never stale machine code. `entry_points` is the one place the
 kernels from; ``OFT_AHEAD_OF_TIME=0`` makes it hand out numba's dispatchers instead.
 
 The module lives next to numba's cache: in ``$NUMBA_CACHE_DIR/oft_control`` when that is set,
-else in this folder's ``__pycache__`` when it is writable, else in oft's disk cache
-(``~/.cache/oft_control/kernels``).
+else in this folder's ``__pycache__`` (built there when it is writable) or in oft's disk cache
+(``~/.cache/oft_control/kernels``). A folder keeps the `KEEP_MODULES` modules used last, so
+checkouts that share one do not evict each other.
+
+The entry points do not check their arguments (a wrong dtype is read as raw memory): the
+loops and `OnlineController` hand them C-contiguous float64/int64 buffers of the right length
+and check what comes from outside (another engine's state, a user's reading).
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ import importlib.machinery
 import importlib.util
 import logging
 import os
+import subprocess
+import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -35,7 +42,7 @@ from pathlib import Path
 from types import ModuleType
 
 from ..._compiled_cache import COMPILED_SOURCES, sources_digest
-from ...errors import ConfigError
+from ...errors import ConfigError, OftError
 from ...model.disk_cache import cache_root
 
 log = logging.getLogger(__name__)
@@ -46,6 +53,8 @@ EXT_SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
 """This interpreter's extension-module ending (Python version, ABI, platform)."""
 SWITCH = "OFT_AHEAD_OF_TIME"
 """Environment variable: ``0`` runs the kernels on numba's JIT even when the module is built."""
+KEEP_MODULES = 4
+"""Modules (of other keys: other checkouts, older sources) a folder keeps, the last used."""
 
 
 @dataclass(frozen=True)
@@ -81,8 +90,8 @@ class Kernels:
 
 def key() -> str:
     """SHA-256 of the compiled sources, this file (`EXPORTS`' signatures), numba's and
-    llvmlite's version files and numpy's version: what the module's machine code depends on
-    (≈ 0.3 ms, no numba import)."""
+    llvmlite's version files and numpy's version, as they are on disk now: what the module's
+    machine code depends on (≈ 0.3 ms, no numba import)."""
     import numpy as np
 
     h = hashlib.sha256(sources_digest(Path(__file__).resolve().parents[2], COMPILED_SOURCES)
@@ -98,31 +107,49 @@ def key() -> str:
     return h.hexdigest()
 
 
-def place() -> Path | None:
-    """The folder of the module (see the module docstring), or None when there is none."""
+PROCESS_KEY = key()
+"""The key of the sources this process imported (taken with `layout`, whose constants the
+loops' buffers use): a module built later for edited sources is not this process's."""
+
+
+def module_name(of_key: str | None = None) -> str:
+    """The extension module's file name for a key (default `PROCESS_KEY`)."""
+    return f"{PREFIX}{(of_key or PROCESS_KEY)[:16]}{EXT_SUFFIX}"
+
+
+def places() -> list[Path]:
+    """The folders a module may be in, in the order they are searched."""
     custom = os.environ.get("NUMBA_CACHE_DIR")
     if custom:
-        return Path(custom) / "oft_control"
-    tree = Path(__file__).resolve().parent / "__pycache__"
-    if os.access(tree if tree.is_dir() else tree.parent, os.W_OK):
-        return tree
+        return [Path(custom) / "oft_control"]
+    found = [Path(__file__).resolve().parent / "__pycache__"]
     root = cache_root()
-    return None if root is None else root / "kernels"
+    return found if root is None else found + [root / "kernels"]
+
+
+def _writable(folder: Path) -> bool:
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return os.access(folder, os.W_OK)
+
+
+def build_folder() -> Path | None:
+    """The first of `places` that can be written (where `build` puts the module), or None."""
+    return next((f for f in places() if _writable(f)), None)
 
 
 def module_path() -> Path | None:
-    """Where the module of today's key is (or would be built)."""
-    folder = place()
-    return None if folder is None else folder / f"{PREFIX}{key()[:16]}{EXT_SUFFIX}"
+    """The built module of this process's key (the first found in `places`), or None."""
+    return next((p for p in (f / module_name() for f in places()) if p.is_file()), None)
 
 
 def load() -> ModuleType | None:
-    """The module of today's key, or None when it is not built, switched off or unloadable
-    (the last is logged)."""
+    """The module of this process's key, or None when it is not built, switched off or
+    unloadable (the last is logged)."""
     if os.environ.get(SWITCH, "1").strip() == "0":
         return None
     path = module_path()
-    if path is None or not path.is_file():
+    if path is None:
         return None
     try:
         spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
@@ -138,6 +165,10 @@ def load() -> ModuleType | None:
                     "(rebuild: python -m oft_control.simulation.warm)",
                     path, exc)
         return None
+    try:
+        os.utime(path)                  # the last used, for the folder's trim
+    except OSError:
+        pass
     return module
 
 
@@ -150,7 +181,7 @@ def jit_entry_points() -> Kernels:
 
 @functools.cache
 def entry_points() -> Kernels:
-    """The kernels of this process: the ahead-of-time module when it is built for today's key,
+    """The kernels of this process: the ahead-of-time module when it is built for its key,
     else numba's JIT (decided once per process)."""
     module = load()
     if module is None:
@@ -159,32 +190,61 @@ def entry_points() -> Kernels:
                    source=f"ahead of time ({module.__file__})")
 
 
-def build() -> Path:
-    """Compile `EXPORTS` into the module of today's key and return its path (≈ 10 s). The
-    module is written to a temporary folder and renamed into place, so concurrent builds and
-    runs see a whole module or none; modules of other keys in the folder are removed."""
-    target = module_path()
-    if target is None:
-        raise ConfigError("no folder to build the ahead-of-time kernels in: set NUMBA_CACHE_DIR "
-                          "or OFT_CACHE_DIR to a writable folder")
+class KernelBuildError(OftError):
+    """The ahead-of-time module could not be built (runs use numba's JIT)."""
+
+
+def build(folder: Path | None = None) -> Path:
+    """Compile `EXPORTS` into the module of the sources on disk, in `folder` (default
+    `build_folder`), and return its path (≈ 10 s). It is compiled in a fresh interpreter, so
+    that what is compiled is what the key was taken of, and refused when a compiled source
+    changed during the compile; it is written to a temporary folder and renamed into place,
+    so concurrent builds and runs see a whole module or none."""
+    folder = folder or build_folder()
+    if folder is None:
+        raise KernelBuildError("no writable folder for the ahead-of-time kernels: set "
+                               "NUMBA_CACHE_DIR or OFT_CACHE_DIR to one")
+    code = ("import sys; from oft_control.simulation.kernels.ahead_of_time import build_here; "
+            "print(build_here(sys.argv[1]))")
+    proc = subprocess.run([sys.executable, "-c", code, str(folder)], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        last = [x for x in proc.stderr.strip().splitlines() if x.strip()][-3:]
+        raise KernelBuildError(f"building the ahead-of-time kernels in {folder} failed: "
+                               + " | ".join(last))
+    entry_points.cache_clear()
+    return Path(proc.stdout.strip().splitlines()[-1])
+
+
+def build_here(folder: str | Path) -> Path:
+    """`build`'s compile, in this (fresh) interpreter: `PROCESS_KEY` was taken when this module
+    was imported, before any compiled source; the key is taken again after the compile."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")      # numba.pycc is "pending deprecation" since 0.57
         from numba.pycc import CC
-    target.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(folder)
+    target = folder / module_name()
+    folder.mkdir(parents=True, exist_ok=True)
     name = target.name.split(".")[0]
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".oft-build-") as tmp:
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".oft-build-") as tmp:
         cc = CC(name)
         cc.output_dir, cc.output_file, cc.verbose = tmp, target.name, False
         for e in EXPORTS:
             function = getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
             cc.export(e.name, e.signature)(function.py_func)
         cc.compile()
+        if key() != PROCESS_KEY:
+            raise KernelBuildError("a compiled source changed during the build; build again")
         os.replace(Path(tmp) / target.name, target)
-    for other in target.parent.glob(f"{PREFIX}*{EXT_SUFFIX}"):
-        if other != target:
-            other.unlink(missing_ok=True)
-    entry_points.cache_clear()
+    _trim(folder, target)
     return target
 
+
+def _trim(folder: Path, keep: Path) -> None:
+    """Remove the modules of `folder` beyond the `KEEP_MODULES` used last (never `keep`)."""
+    others = [p for p in folder.glob(f"{PREFIX}*{EXT_SUFFIX}") if p != keep]
+    others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in others[KEEP_MODULES:]:
+        old.unlink(missing_ok=True)

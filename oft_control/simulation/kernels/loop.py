@@ -238,8 +238,13 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
             if noise is not None and k % m == 0 and (k // m) % chunk == 0:
                 noise.refill()              # in order: block k // m of every member
                 view["noise"][:] = noise.values
-            if k > 0:                       # float64 arrays, as the kernel reads them
+            if k > 0:                       # float64 (n,) arrays, as the kernel reads them
                 q_now, v_now = (np.asarray(x, dtype=np.float64) for x in state())
+                if q_now.shape != (n,) or v_now.shape != (n,):
+                    raise ConfigError(f"engine {type(engine).__name__}.state() gave q, v of "
+                                      f"shapes {q_now.shape}, {v_now.shape}; expected ({n},) "
+                                      f"each (one value per joint)",
+                                      value=(q_now.shape, v_now.shape), valid=(n,))
             alive = stage(k, 0, ci, f, q_now, v_now, zero) != 0
             if on_step is not None and alive and k % every == 0:
                 on_step(k * plan.h, q_now)
