@@ -71,7 +71,7 @@ def test_the_module_computes_what_the_jit_computes(fields):
 
 @needs_module
 def test_the_module_on_another_engine_and_in_a_batch():
-    """The MuJoCo plant's loop (`stage_external`) and a batch of three members: equal bit for
+    """The MuJoCo plant's loop (`step_external`) and a batch of three members: equal bit for
     bit to the JIT's."""
     _same(*_runs(robot="ur5", duration=0.5, sample_rate_hz=1000.0, engine="mujoco"))
     from oft_control.experiments.run_spec import RunSpec, build_run

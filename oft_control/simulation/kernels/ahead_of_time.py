@@ -72,8 +72,8 @@ class Export:
 
 EXPORTS = (
     Export("stage", "steps", "_stage", "i8(i8, i8, i8[::1], f8[::1], f8[:])"),
-    Export("stage_external", "steps", "_stage_external",
-           "i8(i8, i8, i8[::1], f8[::1], f8[:], f8[:], f8[:])"),
+    Export("step_external", "steps", "_step_external",
+           "i8(i8, i8[::1], f8[::1], f8[:], f8[:], f8[:])"),
     Export("sample_step", "sample", "_sample_step", "i8(i8[::1], f8[::1], i8, i8, i8, f8[:], i8, i8)"),
 )
 
@@ -83,7 +83,7 @@ class Kernels:
     """The kernels a loop calls, and where their machine code comes from (``source``)."""
 
     stage: Callable[..., int]
-    stage_external: Callable[..., int]
+    step_external: Callable[..., int]
     sample_step: Callable[..., int]
     source: str
 

@@ -217,8 +217,8 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
                        on_step=None):
     """The sampled-data loop of one member with the compiled law and another engine's plant
     step (``engine.reset(q, v)``, ``engine.step(τ)``, ``engine.state() -> (q, v)``, e.g. the
-    MuJoCo plant): per step one kernel call per RK4 stage of z and one engine step with
-    sat(τ_j) held. Fills and returns `raw` like `integrate`."""
+    MuJoCo plant): per step one kernel call for the four RK4 stages of z (`_step_external`)
+    and one engine step with sat(τ_j) held. Fills and returns `raw` like `integrate`."""
     n, nz, m = plan.n, plan.nz, plan.per_sample
     if m < 1:
         raise ConfigError("the external-engine loop needs a sampled-data plan")
@@ -230,8 +230,8 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
     zero = np.zeros(n)
     engine.reset(q[0], v[0])
     q_now, v_now = np.array(q[0], float), np.array(v[0], float)
-    stage, step, state = entry_points().stage_external, engine.step, engine.state
-    every = on_step_every(plan.h)
+    advance, step, state = entry_points().step_external, engine.step, engine.state
+    every, f64 = on_step_every(plan.h), np.float64
     start = time.perf_counter()
     with np.errstate(all="ignore"):
         for k in range(plan.steps + 1):
@@ -239,20 +239,19 @@ def integrate_external(plan, controller, engine, q, v, z, seed, raw, noise_block
                 noise.refill()              # in order: block k // m of every member
                 view["noise"][:] = noise.values
             if k > 0:                       # float64 (n,) arrays, as the kernel reads them
-                q_now, v_now = (np.asarray(x, dtype=np.float64) for x in state())
+                q_now, v_now = state()
+                q_now, v_now = np.asarray(q_now, dtype=f64), np.asarray(v_now, dtype=f64)
                 if q_now.shape != (n,) or v_now.shape != (n,):
                     raise ConfigError(f"engine {type(engine).__name__}.state() gave q, v of "
                                       f"shapes {q_now.shape}, {v_now.shape}; expected ({n},) "
                                       f"each (one value per joint)",
                                       value=(q_now.shape, v_now.shape), valid=(n,))
-            alive = stage(k, 0, ci, f, q_now, v_now, zero) != 0
+            # stage 0 at the engine's state, then (alive, not the last step) stages 1…3 of z
+            alive = advance(k, ci, f, q_now, v_now, zero) != 0
             if on_step is not None and alive and k % every == 0:
                 on_step(k * plan.h, q_now)
             if not alive or k == plan.steps:
                 break
-            stage(k, 1, ci, f, q_now, v_now, zero)
-            stage(k, 2, ci, f, q_now, v_now, zero)
-            stage(k, 3, ci, f, q_now, v_now, zero)
             step(tau)
     raw.wall_time_s = time.perf_counter() - start
     raw.backend = "numba"

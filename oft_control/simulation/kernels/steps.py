@@ -1,5 +1,6 @@
 """The compiled RK4 stages with hold: one call of `_stage` per stage for every member (the
-Pinocchio loop), `_stage_external` for one member whose plant another engine steps."""
+Pinocchio loop), `_stage_external` for one member whose plant another engine steps and
+`_step_external`, its four stages of one step in one call."""
 
 from __future__ import annotations
 
@@ -225,3 +226,17 @@ def _stage_external(k, s, ci, f, q_new, v_new, a_zero):
     else:
         _next_stage(ci, f, w, 0, k, s, par, pqs, pvs, pta, lim, a_zero)
     return 1
+
+
+@njit(cache=True)
+def _step_external(k, ci, f, q_new, v_new, a_zero):
+    """The four stages of step k of `_stage_external` in one call (between two steps of the
+    other engine the stages need nothing from it): stage 0 with the engine's state (q_new,
+    v_new) after step k − 1, then, while alive and k is not the last step, stages 1…3.
+    Returns 1 while the member is alive, else 0."""
+    alive = _stage_external(k, 0, ci, f, q_new, v_new, a_zero)
+    if alive == 0 or k == ci[STEPS]:
+        return alive
+    for s in range(1, 4):
+        _stage_external(k, s, ci, f, q_new, v_new, a_zero)
+    return alive
