@@ -15,7 +15,7 @@ from .single import ROBOTS, bench_batch, bench_single, make_setup
 def format_report(rows: list[dict], batch: dict | None, ivp: dict | None, load: str,
                   kernels: str = "") -> str:
     """The benchmark table as Markdown (`kernels`: where the compiled loop's machine code came
-    from, `simulation.kernels.entry_points().source`)."""
+    from, `simulation.kernels.entry_points().source`: ahead of time or numba's JIT)."""
     out = [f"machine: {os.cpu_count()} CPUs, load average at start {load}"
            + (f"; compiled kernels: {kernels}" if kernels else ""), ""]
     dur = rows[0]["duration_s"] if rows else 20.0

@@ -25,7 +25,7 @@ def test_ci_runs_on_the_built_module():
     """`make` builds the module for today's key; under CI its absence is a failure."""
     if os.environ.get("CI") != "true" and not BUILT:
         pytest.skip("not under CI and the module is not built")
-    assert aot.entry_points().source.startswith("ahead of time")
+    assert aot.entry_points().source == "ahead of time"
 
 
 def _runs(**spec_fields):
@@ -41,7 +41,7 @@ def _runs(**spec_fields):
     spec = RunSpec(**spec_fields, sensor=SensorModel(**sensor), plant=PlantSpec(**plant),
                    backend="numba")
     aot.entry_points.cache_clear()
-    assert aot.entry_points().source.startswith("ahead of time")
+    assert aot.entry_points().source == "ahead of time"
     first = simulate_built(build_run(spec))
     with jit_kernels():
         assert aot.entry_points().source == "numba's JIT"

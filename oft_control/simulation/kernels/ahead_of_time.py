@@ -80,12 +80,14 @@ EXPORTS = (
 
 @dataclass(frozen=True)
 class Kernels:
-    """The kernels a loop calls, and where their machine code comes from (``source``)."""
+    """The kernels a loop calls, and where their machine code comes from: ``source`` is
+    ``"ahead of time"`` (``module_file``: the extension module) or ``"numba's JIT"``."""
 
     stage: Callable[..., int]
     step_external: Callable[..., int]
     sample_step: Callable[..., int]
     source: str
+    module_file: str | None = None
 
 
 def key() -> str:
@@ -187,7 +189,7 @@ def entry_points() -> Kernels:
     if module is None:
         return jit_entry_points()
     return Kernels(**{e.name: getattr(module, e.name) for e in EXPORTS},
-                   source=f"ahead of time ({module.__file__})")
+                   source="ahead of time", module_file=module.__file__)
 
 
 class KernelBuildError(OftError):
