@@ -5,8 +5,10 @@ loading that cache still costs each process numba's import (≈ 0.2 s) and the s
 compiler (≈ 0.3–0.6 s), more than the two-link arm's whole 20 s loop. The same functions are
 therefore also compiled ahead of time by numba's ``pycc`` into one extension module holding
 the entry points of `EXPORTS`, built once by ``make`` (``python -m oft_control.simulation.warm``,
-≈ 10 s, needs a C compiler). It loads in under a millisecond and computes what the JIT
-computes, bit for bit (`tests/simulation/test_ahead_of_time.py`).
+≈ 10 s, needs a C compiler). It is compiled for the architecture's generic CPU (pycc's
+default; a module copied to another machine of the same architecture runs), loads in under a
+millisecond and computes what the JIT computes, bit for bit
+(`tests/simulation/test_ahead_of_time.py`).
 
 The module's name holds a key: the digest of the compiled sources
 (`_compiled_cache.COMPILED_SOURCES`), of this file and of numba's and llvmlite's version files,
