@@ -5,21 +5,21 @@ loading that cache still costs each process numba's import (≈ 0.2 s) and the s
 compiler (≈ 0.3–0.6 s), more than the two-link arm's whole 20 s loop. The same functions are
 therefore also compiled ahead of time by numba's ``pycc`` into one extension module holding
 the entry points of `EXPORTS`, built once by ``make`` (``python -m oft_control.simulation.warm``,
-≈ 10 s, needs a C compiler). It is compiled for the architecture's generic CPU (pycc's
+≈ 6–10 s, needs a C compiler). It is compiled for the architecture's generic CPU (pycc's
 default; a module copied to another machine of the same architecture runs), loads in under a
 millisecond and computes what the JIT computes, bit for bit
 (`tests/simulation/test_ahead_of_time.py`).
 
 The module's name holds a key: the digest of the compiled sources
 (`_compiled_cache.COMPILED_SOURCES`), of this file and of numba's and llvmlite's version files,
-with numpy's version. An edited kernel or an upgraded compiler finds no module of its key and runs on the
-JIT, as before — never stale machine code. `entry_points` is the one place the loops get their
+with numpy's version. An edited kernel or an upgraded compiler finds no module of its key and
+runs on the JIT, as before — never stale machine code. `entry_points` is the one place the loops get their
 kernels from; ``OFT_AHEAD_OF_TIME=0`` makes it hand out numba's dispatchers instead.
 
 The module lives next to numba's cache: in ``$NUMBA_CACHE_DIR/oft_control`` when that is set,
 else in this folder's ``__pycache__`` (built there when it is writable) or in oft's disk cache
-(``~/.cache/oft_control/kernels``). A folder keeps the `KEEP_MODULES` modules used last, so
-checkouts that share one do not evict each other.
+(``~/.cache/oft_control/kernels``). Besides its own, a folder keeps the `KEEP_MODULES` other
+modules used last, so checkouts that share one do not evict each other.
 
 The entry points do not check their arguments (a wrong dtype is read as raw memory): the
 loops and `OnlineController` hand them C-contiguous float64/int64 buffers of the right length
