@@ -10,7 +10,8 @@ code that computes it (`sizing.py`, `stability.py`, this file as they were when 
 numpy's and scipy's versions, numpy's BLAS/LAPACK build and the CPU, whose kernels OpenBLAS
 picks at run time), and keeps the answer in the disk cache (`model.disk_cache`, ``$OFT_CACHE_DIR``): an entry is
 never stale, only absent, and a cached call returns what the computation returned, bit for
-bit. Entries are a few hundred bytes; the folder keeps the `MAX_ENTRIES` most recently used.
+bit. Entries are a few hundred bytes, end with a CRC-32 (`disk_cache.checksum`), and the folder
+keeps the `MAX_ENTRIES` most recently used (`disk_cache.trim`).
 """
 
 from __future__ import annotations
@@ -21,21 +22,19 @@ import hashlib
 import importlib.util
 import io
 import logging
-import os
-import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..model.disk_cache import entry_path, write_entry
+from ..model.disk_cache import CHECKSUM_BYTES, checksum, entry_path, mark_used, trim, write_entry
 
 log = logging.getLogger(__name__)
 
 KIND = "sampled_bounds"
 """The cache folder's name under the disk cache."""
 MAX_ENTRIES = 4096
-"""The folder's bound, in entries (≈ 1 MB): a write beyond it drops the least recently used half."""
+"""The folder's bound, in entries (≈ 1 MB): a write beyond it drops the least recently used."""
 _CODE = ("sizing.py", "stability.py", "bound_cache.py")
 
 
@@ -118,17 +117,14 @@ def _read(path: Path, result_type):
         data = path.read_bytes()
     except OSError:
         return None
-    body, crc = data[:-4], data[-4:]
-    if len(data) < 5 or zlib.crc32(body).to_bytes(4, "little") != crc:
+    body, crc = data[:-CHECKSUM_BYTES], data[-CHECKSUM_BYTES:]
+    if len(data) <= CHECKSUM_BYTES or checksum(body) != crc:
         return None
     try:
         value = _decode(body, result_type)
     except (ValueError, KeyError, TypeError, OSError):
         return None
-    try:
-        os.utime(path)                 # most recently used
-    except OSError:
-        pass
+    mark_used(path)
     return value
 
 
@@ -158,21 +154,8 @@ def _decode(body: bytes, result_type):
 
 def _write(path: Path, value) -> None:
     body = _encode(value)
-    if write_entry(path, body + zlib.crc32(body).to_bytes(4, "little")):
-        _trim(path.parent)
-
-
-def _trim(folder: Path) -> None:
-    """Keep the folder under `MAX_ENTRIES`: beyond it, drop the least recently used half."""
-    try:
-        entries = list(folder.glob("*.npy"))
-        if len(entries) <= MAX_ENTRIES:
-            return
-        entries.sort(key=lambda p: p.stat().st_mtime)
-        for old in entries[:len(entries) - MAX_ENTRIES // 2]:
-            old.unlink(missing_ok=True)
-    except OSError as exc:
-        log.debug("sizing cache not trimmed (%s): %s", folder, exc)
+    if write_entry(path, body + checksum(body)):
+        trim(path.parent, "*.npy", keep=path, max_entries=MAX_ENTRIES)
 
 
 def remembered(result_type=None):

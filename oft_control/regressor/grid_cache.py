@@ -21,6 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.disk_cache import (
+    CHECKSUM_BYTES,
+    STALE_TEMPORARY_S,  # noqa: F401  (the trim's age of a killed writer's file)
+    checksum,
+    entry_path,
+    mark_used,
+    trim,
+    write_entry,
+)
+
 log = logging.getLogger(__name__)
 
 KIND = "regressor_grid"
@@ -57,24 +67,12 @@ def grid_key(model_text: str, columns: np.ndarray, armature: bool, q: np.ndarray
 
 
 def _path(key: str) -> Path | None:
-    from ..model.disk_cache import entry_path
-
     return entry_path(KIND, f"{key}.npy")
 
 
-DIGEST_BYTES = 4
-"""Each entry ends with the CRC-32 (as in zip and PNG files) of the ``.npy`` bytes before it,
-little-endian: a damaged entry (a flipped bit, a cut or partly written file) is never read as a
-grid. A checksum against accidents, not an authentication: the folder is the user's own."""
-
-
-def _checksum(*parts) -> bytes:
-    import zlib
-
-    crc = 0
-    for part in parts:
-        crc = zlib.crc32(part, crc)
-    return crc.to_bytes(DIGEST_BYTES, "little")
+DIGEST_BYTES = CHECKSUM_BYTES
+"""Each entry ends with the CRC-32 of the ``.npy`` bytes before it (`disk_cache.checksum`): a
+damaged entry is never read as a grid."""
 
 
 def load_grid(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
@@ -105,13 +103,10 @@ def load_grid(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
     except (OSError, ValueError, EOFError) as exc:
         log.debug("regressor grid entry %s unreadable: %s", path, exc)
         return None
-    if _checksum(head, data[:-DIGEST_BYTES]) != data[-DIGEST_BYTES:].tobytes():
+    if checksum(head, data[:-DIGEST_BYTES]) != data[-DIGEST_BYTES:].tobytes():
         log.debug("regressor grid entry %s damaged (checksum differs): ignored", path)
         return None
-    try:
-        os.utime(path)                 # recently used: kept by the folder's bound
-    except OSError:
-        pass
+    mark_used(path)                    # recently used: kept by the folder's bound
     return data[:-DIGEST_BYTES].view(np.float64).reshape(shape)
 
 
@@ -120,45 +115,11 @@ def store_grid(key: str, y: np.ndarray) -> None:
     drop the least recently used entries beyond `MAX_CACHE_BYTES`."""
     import io
 
-    from ..model.disk_cache import write_entry
-
     path = _path(key)
     if path is None or y.nbytes > MAX_CACHE_BYTES // 2:
         return
     buf = io.BytesIO()
     np.save(buf, np.ascontiguousarray(y, dtype=np.float64), allow_pickle=False)
-    buf.write(_checksum(buf.getbuffer()))
+    buf.write(checksum(buf.getbuffer()))
     if write_entry(path, buf.getvalue()):
-        _trim(path.parent, keep=path)
-
-
-STALE_TEMPORARY_S = 3600.0
-"""A temporary file older than this (s) is a writer that was killed: the trim removes it."""
-
-
-def _trim(folder: Path, keep: Path) -> None:
-    """Remove the oldest entries (by modification time) until the folder fits; temporary
-    files of writers killed long ago count and go first."""
-    import time
-
-    entries = []
-    now = time.time()
-    for p in folder.glob("*.npy"):
-        try:
-            st = p.stat()
-        except OSError:                # removed meanwhile by a concurrent run
-            continue
-        entries.append((st.st_mtime, st.st_size, p))
-    for p in folder.glob(".*.tmp"):
-        try:
-            if now - p.stat().st_mtime > STALE_TEMPORARY_S:
-                p.unlink(missing_ok=True)
-        except OSError:
-            continue
-    total = sum(size for _, size, _ in entries)
-    for _, size, p in sorted(entries, key=lambda e: e[0]):
-        if total <= MAX_CACHE_BYTES:
-            break
-        if p != keep:
-            p.unlink(missing_ok=True)
-            total -= size
+        trim(path.parent, "*.npy", keep=path, max_bytes=MAX_CACHE_BYTES)

@@ -45,7 +45,7 @@ from types import ModuleType
 
 from ..._compiled_cache import COMPILED_SOURCES, sources_digest
 from ...errors import ConfigError, OftError
-from ...model.disk_cache import cache_root
+from ...model.disk_cache import cache_root, mark_used, trim
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +70,10 @@ class Export:
     module: str
     function: str
     signature: str
+
+    def jitted(self):
+        """numba's dispatcher of the function (importing its module, and numba)."""
+        return getattr(importlib.import_module(f"{__package__}.{self.module}"), self.function)
 
 
 EXPORTS = (
@@ -169,18 +173,13 @@ def load() -> ModuleType | None:
                     "(rebuild: python -m oft_control.simulation.warm)",
                     path, exc)
         return None
-    try:
-        os.utime(path)                  # the last used, for the folder's trim
-    except OSError:
-        pass
+    mark_used(path)                     # the last used, for the folder's trim
     return module
 
 
 def jit_entry_points() -> Kernels:
     """numba's dispatchers of `EXPORTS` (importing numba; compiled or loaded on first call)."""
-    functions = {e.name: getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
-                 for e in EXPORTS}
-    return Kernels(**functions, source="numba's JIT")
+    return Kernels(**{e.name: e.jitted() for e in EXPORTS}, source="numba's JIT")
 
 
 @functools.cache
@@ -236,19 +235,10 @@ def build_here(folder: str | Path) -> Path:
         cc = CC(name)
         cc.output_dir, cc.output_file, cc.verbose = tmp, target.name, False
         for e in EXPORTS:
-            function = getattr(importlib.import_module(f"{__package__}.{e.module}"), e.function)
-            cc.export(e.name, e.signature)(function.py_func)
+            cc.export(e.name, e.signature)(e.jitted().py_func)
         cc.compile()
         if key() != PROCESS_KEY:
             raise KernelBuildError("a compiled source changed during the build; build again")
         os.replace(Path(tmp) / target.name, target)
-    _trim(folder, target)
+    trim(folder, f"{PREFIX}*{EXT_SUFFIX}", keep=target, max_entries=KEEP_MODULES + 1)
     return target
-
-
-def _trim(folder: Path, keep: Path) -> None:
-    """Remove the modules of `folder` beyond the `KEEP_MODULES` used last (never `keep`)."""
-    others = [p for p in folder.glob(f"{PREFIX}*{EXT_SUFFIX}") if p != keep]
-    others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in others[KEEP_MODULES:]:
-        old.unlink(missing_ok=True)
