@@ -5,11 +5,13 @@ A file is read only if it is a regular file (a FIFO, a pipe, a device such as ``
 or a folder is refused at once, never read: opening uses ``O_NONBLOCK``, so even a FIFO
 without a writer does not block), of at most `MAX_BYTES`, UTF-8 text, valid TOML, and nested
 at most `MAX_DEPTH` tables/arrays deep. Every refusal is one `ConfigError` naming the file.
-This module imports no numpy (the command line loads it at start).
+`is_number` and `is_finite_number` are the one check of a parsed value (TOML or JSON) being a
+number. This module imports no numpy (the command line loads it at start).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import stat
@@ -116,3 +118,19 @@ def read_toml(path: str | Path, what: str) -> dict:
         raise ConfigError(f"not a TOML text file (byte {exc.start} is not UTF-8)",
                           where=str(path)) from None
     return parse_toml(text, str(path))
+
+
+def is_number(value) -> bool:
+    """A parsed number: an int or a float, not a bool (TOML's and JSON's true and false are
+    Python bools, which are ints)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def is_finite_number(value) -> bool:
+    """`is_number` and finite as a float (a JSON integer beyond the float range is not)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False

@@ -26,7 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..toml_input import read_toml  # noqa: F401  (the one TOML reader; re-exported)
+from ..toml_input import (
+    is_finite_number,
+    is_number,
+    read_toml,  # noqa: F401  (the one TOML reader; re-exported)
+)
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "presets"
 """Folder of the bundled preset files."""
@@ -96,7 +100,7 @@ def plant_record(plant: dict) -> dict:
             return {k: plain(v) for k, v in value.items() if v is not None and v != {}}
         if isinstance(value, (list, tuple)):     # one value stands for every joint
             return plain(value[0]) if len(value) == 1 else [plain(v) for v in value]
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if is_number(value):
             return float(value)
         return value
     return plain(plant)
@@ -178,8 +182,7 @@ def preset_from_document(data: dict, path: Path) -> PresetFile:
                               where=str(path), value=tuned[key])
     for key, value in data["gains"].items():
         values = value if isinstance(value, list) else [value]
-        if not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                 and math.isfinite(v) for v in values):
+        if not values or not all(is_finite_number(v) for v in values):
             raise ConfigError(f"gains.{key} = {value!r}: expected a number or a list of numbers",
                               where=str(path))
     return PresetFile(name=str(head.get("name", path.stem)),
@@ -206,13 +209,12 @@ _KIND_TEXT = {"str": "a string", "int": "a whole number", "bool": "true or false
 
 
 def _is(value, kind: str) -> bool:
-    def number(v) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
     return {"str": lambda: isinstance(value, str),
             "int": lambda: isinstance(value, int) and not isinstance(value, bool),
             "bool": lambda: isinstance(value, bool),
-            "number": lambda: number(value),
-            "numbers": lambda: isinstance(value, list) and all(number(v) for v in value),
+            "number": lambda: is_finite_number(value),
+            "numbers": lambda: isinstance(value, list) and all(is_finite_number(v)
+                                                                for v in value),
             "table": lambda: isinstance(value, dict)}[kind]()
 
 

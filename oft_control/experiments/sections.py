@@ -11,7 +11,6 @@ friction table (`model.friction_terms.COEFFICIENTS`).
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ from ..controllers import CONTROLLER_CLASSES
 from ..errors import ConfigError
 from ..model.engines import DEFAULT_ENGINE
 from ..model.friction_terms import COEFFICIENTS
+from ..toml_input import is_finite_number
 from .settings import RUN_SETTINGS, SAME, section_settings
 
 if TYPE_CHECKING:
@@ -243,10 +243,6 @@ _KIND_TEXT = {"str": "a string", "int": "a whole number", "float": "a number",
               "floats_or_numbers": "a list of numbers or a table {name = number}"}
 
 
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
 def _convert(value, kind: str, where: str):
     """Check one TOML value against a field kind; return the typed value or raise."""
     def bad():
@@ -261,16 +257,16 @@ def _convert(value, kind: str, where: str):
             raise bad()
         return value
     if kind == "float":
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_finite_number(value):
             raise bad()
         return float(value)
     if kind == "floats":
         if not isinstance(value, list) or not value or not all(
-                _is_number(v) and math.isfinite(v) for v in value):
+                is_finite_number(v) for v in value):
             raise bad()
         return tuple(float(v) for v in value)
     if kind == "number_or_floats":
-        if _is_number(value) and math.isfinite(value):
+        if is_finite_number(value):
             return float(value)
         return list(_convert(value, "floats", where))
     if kind == "table":
@@ -288,7 +284,7 @@ def _convert(value, kind: str, where: str):
         return tuple(value)
     if kind == "numbers":
         if not isinstance(value, dict) or not value or not all(
-                _is_number(v) and math.isfinite(v) for v in value.values()):
+                is_finite_number(v) for v in value.values()):
             raise bad()
         return {str(k): float(v) for k, v in value.items()}
     if kind == "floats_or_numbers":

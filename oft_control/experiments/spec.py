@@ -47,7 +47,7 @@ from typing import Any
 
 from ..controllers import CONTROLLER_CLASSES
 from ..errors import MAX_SEED, ConfigError
-from ..toml_input import read_toml
+from ..toml_input import is_finite_number, read_toml
 from .expansion import RunConfig, child_seed, expand_runs
 from .inputs import resolve_relative_paths
 
@@ -69,7 +69,6 @@ from .sections import (
     SimulationSection,
     TrajectorySection,
     _convert,
-    _is_number,
     _section,
     run_spec_values,
     sensor_model,
@@ -250,9 +249,9 @@ def _check_trajectory(section: Any, where: str) -> None:
         raise ConfigError(f"{where}: give one of name, file and waypoints; got {given}")
     for i, w in enumerate(section.waypoints or ()):
         t, q = w.get("t"), w.get("q")
-        if set(w) != {"t", "q"} or not _is_number(t) or not math.isfinite(t) \
+        if set(w) != {"t", "q"} or not is_finite_number(t) \
                 or not isinstance(q, list) or not q \
-                or not all(_is_number(x) and math.isfinite(x) for x in q):
+                or not all(is_finite_number(x) for x in q):
             raise ConfigError(f"{where}.waypoints[{i}] = {w!r}: expected t = a number (s) and "
                               f"q = a list of numbers (rad, one per joint)")
     if section.smoothing is not None and not (section.file or section.waypoints):

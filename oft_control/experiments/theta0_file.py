@@ -3,7 +3,6 @@ the regressor's parameters by name, then optionally the friction columns' entrie
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..model.robot import Robot
 from ..regressor.base import Regressor
+from ..toml_input import is_finite_number
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0Fil
                           f"names; one number per name", where=where,
                           value=len(values), valid=len(names))
     for k, value in enumerate(values):
-        if not _is_finite_number(value):
+        if not is_finite_number(value):
             raise ConfigError(f"theta[{k}] ({names[k]}) = {value!r} is not a finite number",
                               where=where, value=value)
     theta = np.array([float(v) for v in values])
@@ -83,7 +83,7 @@ def load_theta0_file(path: str, regressor: Regressor, robot: Robot) -> Theta0Fil
                               f"rotor inertia)", where=where, value=value)
         extra[name] = value
     eps = doc.get("coulomb_smoothing")
-    if eps is not None and not (_is_finite_number(eps) and float(eps) > 0):
+    if eps is not None and not (is_finite_number(eps) and float(eps) > 0):
         raise ConfigError(f"coulomb_smoothing = {eps!r} must be a number > 0 (rad/s)",
                           where=where, value=eps)
     return Theta0File(theta[:len(expected)], extra, None if eps is None else float(eps))
@@ -94,13 +94,3 @@ def columns_of(file: Theta0File) -> str:
     from ..regressor.friction import columns_named
 
     return "+".join(columns_named(file.friction))
-
-
-def _is_finite_number(value) -> bool:
-    """A JSON number (not a bool) that is finite as a float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    try:
-        return math.isfinite(float(value))
-    except OverflowError:                 # an integer literal beyond the float range
-        return False
